@@ -84,6 +84,34 @@ def test_reductions_keep_the_optimum():
     assert status == "Optimal" and full.objective == pytest.approx(obj)
 
 
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_support_ilp_reduction_keeps_the_support_optimum(seed):
+    """conv-SPP's last step reduces the support ILP before HiGHS; with the same columns
+    forced in, it must reach the optimum of the unreduced ILP on that support."""
+    from gasbench.planners.cover import _support_ilp
+    from gasbench.planners.lp import solve_ilp
+
+    c, cost = problem(18, 8, 90, seed)
+    rng = np.random.default_rng(seed)
+    A = sp.csc_matrix(c.V)
+    support = np.sort(rng.choice(c.n, size=c.n // 3, replace=False))
+    A_s = A[:, support]
+    # complete the support so it covers every cell, as conv-SPP's supports do
+    missing = np.diff(A_s.tocsr().indptr) == 0
+    if missing.any():
+        extra = np.unique(sp.csr_matrix(A)[np.flatnonzero(missing)].indices)
+        support = np.union1d(support, extra)
+        A_s = A[:, support]
+    fix = np.sort(rng.choice(support.size, size=3, replace=False))
+    chosen, status, sizes = _support_ilp(A_s, cost[support], fix, time_limit=60)
+    assert status == "Optimal" and sizes["rows"] < A.shape[0]
+    assert set(fix.tolist()) <= set(chosen.tolist())
+    assert (np.asarray(A_s[:, chosen].sum(axis=1)).ravel() > 0).all()  # a cover
+    _, obj, _, st = solve_ilp(A_s, cost[support], 60, fixed_ones=fix)
+    assert st == "Optimal" and chosen.size == pytest.approx(obj)
+
+
 @pytest.mark.parametrize(("n", "r", "fov", "seed"), [(10, 15, 180, 0), (15, 15, 90, 1), (20, 15, 180, 2),
                                                      (26, 30, 180, 1)])
 def test_bound_exact_convspp_greedy_order(n, r, fov, seed):

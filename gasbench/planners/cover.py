@@ -119,8 +119,11 @@ class ConvSPPOptions:
             the first LP only (exact first LP, so the lower bound is unchanged).  A
             documented departure from Algorithm 1 for speed: zero columns carry the
             largest weight and practically never return.  ``False`` is the paper's.
-        reduce_rounds: rounds of the exact reductions before the LPs (measured: the
-            first round drops ~20% of the columns, later ones almost nothing).
+        reduce_rounds: rounds of the exact reductions before the LPs.  0 (the default)
+            only checks that every cell is seen: on the big maps a round costs 2-3 s and
+            drops 0 rows and 10-20 % of the columns, which the column-generation LP
+            never looks at anyway (measured: first LP 6.8 s reduced, 7.0 s not).  The
+            support ILP is always reduced (see ``_support_ilp``).
     """
 
     max_iterations: int = 150
@@ -131,7 +134,7 @@ class ConvSPPOptions:
     backend: LPBackend = LPBackend.HIGHS
     cvxpy_solver: str = "HIGHS"
     ilp_time_limit: float = 20.0
-    reduce_rounds: int = 1
+    reduce_rounds: int = 0
     restrict_support: bool = True
 
 
@@ -170,6 +173,49 @@ def _objective(cost: np.ndarray, selected: np.ndarray) -> float:
     return float(cost[selected].sum()) if selected.size else 0.0
 
 
+def _make_lp(A: sp.csc_matrix, cost: np.ndarray, options: ConvSPPOptions):
+    if options.backend == LPBackend.HIGHS:
+        return RowColumnGenerationLP(A, cost)
+    if options.backend == LPBackend.HIGHS_CG:
+        return ColumnGenerationLP(A, cost)
+    if options.backend == LPBackend.HIGHS_FULL:
+        return FullHighsLP(A, cost)
+    if options.backend == LPBackend.CVXPY:
+        return CvxpyLP(A, cost, options.cvxpy_solver)
+    raise GasbenchError(f"unknown LP backend {options.backend!r}; allowed: {', '.join(LPBackend)}")
+
+
+def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray,
+                 time_limit: float) -> tuple[np.ndarray, str, dict[str, int]]:
+    """Eq. 1 on the support: columns ``fix`` forced in, the rest reduced exactly, then HiGHS.
+
+    With a hundred columns left most of the thousands of rows are implied by others, so
+    the exact reductions shrink the ILP several-fold before branch and bound (70 x 70,
+    r = 30: 2653 x 95 -> 562 x 95, proven in 8 s where the unreduced ILP ran out of its
+    20 s).  Returns (chosen column indices of A, HiGHS status, sizes); no columns when the
+    support misses a cell or HiGHS found no solution.
+    """
+    A = sp.csc_matrix(A)
+    if A.shape[1] == 0 or (np.diff(A.tocsr().indptr) == 0).any():
+        return np.zeros(0, dtype=np.int64), "support misses cells", {}
+    covered = (np.asarray(A[:, fix].sum(axis=1)).ravel() > 0) if fix.size else np.zeros(A.shape[0], bool)
+    rest = np.setdiff1d(np.arange(A.shape[1]), fix)
+    if covered.all():
+        return np.sort(fix).astype(np.int64), "Optimal", {"rows": 0, "cols": 0}
+    red = reduce_cover(A[~covered][:, rest], cost[rest], max_rounds=10)
+    sizes = {"rows": int(red.A.shape[0]), "cols": int(red.A.shape[1])}
+    chosen = [fix, rest[red.fixed]]
+    status = "Optimal"
+    if red.A.shape[0]:
+        start = np.zeros(red.A.shape[1])
+        start[_greedy_core(red.A.T.tocsr(), red.cost, np.zeros(red.A.shape[0], dtype=bool))] = 1.0
+        xs, _, _, status = solve_ilp(red.A, red.cost, time_limit, start=start)
+        if status not in ("Optimal", "Time limit reached"):
+            return np.zeros(0, dtype=np.int64), status, sizes
+        chosen.append(rest[red.cols[xs > 0.5]])
+    return np.unique(np.concatenate(chosen)).astype(np.int64), status, sizes
+
+
 def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPPOptions()) -> Cover:
     """Algorithm 1 (paper §IV): convex relaxation with re-weighting, then the ILP on the support.
 
@@ -194,16 +240,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
         timings["total"] = time.perf_counter() - t0
         return Cover(sel, obj, obj, CoverStatus.OPTIMAL, CoverPlanner.CONV_SPP, (), timings, info)
     t1 = time.perf_counter()
-    if options.backend == LPBackend.HIGHS:
-        lp = RowColumnGenerationLP(red.A, red.cost)
-    elif options.backend == LPBackend.HIGHS_CG:
-        lp = ColumnGenerationLP(red.A, red.cost)
-    elif options.backend == LPBackend.HIGHS_FULL:
-        lp = FullHighsLP(red.A, red.cost)
-    elif options.backend == LPBackend.CVXPY:
-        lp = CvxpyLP(red.A, red.cost, options.cvxpy_solver)
-    else:  # pragma: no cover - StrEnum guards this
-        raise GasbenchError(f"unknown LP backend {options.backend!r}; allowed: highs, cvxpy")
+    lp = _make_lp(red.A, red.cost, options)
     W = np.ones(red.A.shape[1])
     trace = []
     best_support = math.inf
@@ -231,7 +268,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
             # Later LPs only over the first LP's support: a column at 0 has the largest
             # weight (W = 1), so the weighted LPs have no reason to bring it back.
             active = np.flatnonzero(x > 1e-9)
-            lp = FullHighsLP(red.A[:, active], red.cost[active])
+            lp = _make_lp(red.A[:, active], red.cost[active], options)
         if support < best_support:
             best_support, stale = support, 0
         else:
@@ -243,25 +280,14 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     # Final ILP on the support.
     t2 = time.perf_counter()
     support_idx = np.flatnonzero(x > options.tau)
-    A_s = red.A[:, support_idx]
-    covered_rows = np.diff(A_s.tocsr().indptr) > 0
     fix = (np.flatnonzero(x[support_idx] >= options.fix_threshold)
            if options.fix_threshold is not None else np.zeros(0, dtype=int))
     info["support"] = int(support_idx.size)
     info["fixed_by_lp"] = int(fix.size)
     status = CoverStatus.FEASIBLE
-    if covered_rows.all() and support_idx.size:
-        # warm start: the fixed columns, completed greedily on the support
-        covered = np.asarray(A_s[:, fix].sum(axis=1)).ravel() > 0 if fix.size else np.zeros(A_s.shape[0], bool)
-        start = np.zeros(support_idx.size)
-        start[fix] = 1.0
-        start[_greedy_core(A_s.T.tocsr(), red.cost[support_idx], covered)] = 1.0
-        xs, _, _, hs = solve_ilp(A_s, red.cost[support_idx], options.ilp_time_limit, start=start, fixed_ones=fix)
-        chosen = red.cols[support_idx[xs > 0.5]] if hs in ("Optimal", "Time limit reached") else np.zeros(0, int)
-        info["support_ilp_status"] = hs
-    else:
-        chosen = np.zeros(0, dtype=np.int64)
-        info["support_ilp_status"] = "support misses cells"
+    chosen, info["support_ilp_status"], info["support_ilp"] = _support_ilp(
+        red.A[:, support_idx], red.cost[support_idx], fix, options.ilp_time_limit)
+    chosen = red.cols[support_idx[chosen]]
     selected = np.union1d(red.fixed, chosen).astype(np.int64)
     selected, repaired = _repair(V, cost, selected)
     if repaired:
