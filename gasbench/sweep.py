@@ -19,7 +19,12 @@ over any scenario field by dotted path, planners, seeds and the task kind::
     trials: 10                      # run only: trials per task (default: the scenario's)
 
 ``grid`` may also be a list of such mappings: the union of their products (one-at-a-time
-sensitivity sweeps).  A **task** is (kind, resolved scenario, swept parameters, planner,
+sensitivity sweeps).  A block may name its own ``planners: [...]`` (instead of the
+spec's), e.g. the exact ILP only on the map sizes where it can finish::
+
+    grid:
+      - {map.random.n: [3, 5, 40, 70], planners: [conv-spp, greedy]}
+      - {map.random.n: [3, 5], planners: [exact]}  A **task** is (kind, resolved scenario, swept parameters, planner,
 tour, time limit, seed, trials); its id is a content hash of exactly that, so the same
 task gets the same id in every expansion, on every machine and executor.
 
@@ -91,6 +96,7 @@ STATUSES = ("ok", "error", "timeout")
 LEDGER_NAME = "results.sqlite"
 TASK_SCHEMA = 1                      # bump when a task's meaning changes (changes every id)
 REPLICATE_KEYS = ("map.random.seed",)  # swept keys that are repetitions, not conditions
+BLOCK_PLANNERS = "planners"           # a grid block's own planner list
 _SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "tour",
               "time_limit_s", "timeout_s", "seeds", "trials")
 
@@ -120,8 +126,12 @@ class SweepSpec:
         """Every dotted key some grid block sweeps, in first-seen order."""
         out: list[str] = []
         for block in self.grid:
-            out += [k for k in block if k not in out]
+            out += [k for k in block if k not in out and k != BLOCK_PLANNERS]
         return out
+
+    def block_planners(self, block: Mapping[str, tuple[Any, ...]]) -> tuple[str, ...]:
+        """The planners of a grid block: its own ``planners`` or the spec's."""
+        return tuple(block.get(BLOCK_PLANNERS, self.planners))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (YAML/JSON ready) that :func:`spec_from_dict` reads back."""
@@ -159,6 +169,19 @@ def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
     return (raw,)
 
 
+def _planner_list(where: str, raw: Any) -> list[str]:
+    from gasbench.planners.zoo import planner_names
+
+    planners = [raw] if isinstance(raw, str) else raw
+    if not isinstance(planners, list) or not planners:
+        raise GasbenchError(f"{where}: planners must be a non-empty list of {', '.join(planner_names())}")
+    for p in planners:
+        if p not in planner_names():
+            raise GasbenchError(f"{where}: unknown planner '{p}'{did_you_mean(str(p), planner_names())}; "
+                                f"allowed: {', '.join(planner_names())}")
+    return planners
+
+
 def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]:
     if raw is None:
         return ({},)
@@ -168,7 +191,9 @@ def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]
         if not isinstance(block, dict):
             raise GasbenchError(f"{where}: grid{f'[{i}]' if isinstance(raw, list) else ''} must map dotted "
                                 f"scenario keys to value lists, e.g. {{sensing.radius_m: [5, 10]}}; got {block!r}")
-        out.append({str(k): _values(where, str(k), v) for k, v in block.items()})
+        label = f"grid[{i}]" if isinstance(raw, list) else "grid"
+        out.append({str(k): (tuple(_planner_list(f"{where}: {label}", v)) if k == BLOCK_PLANNERS
+                             else _values(where, str(k), v)) for k, v in block.items()})
     return tuple(out) or ({},)
 
 
@@ -180,7 +205,6 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
     scenario.
     """
     from gasbench.planners.tour import TOUR_METHODS
-    from gasbench.planners.zoo import planner_names
 
     if not isinstance(data, Mapping):
         raise GasbenchError(f"{where}: a sweep spec must be a mapping with keys {', '.join(_SPEC_KEYS)}")
@@ -197,15 +221,7 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
         scenarios = [scenarios]
     if not isinstance(scenarios, list) or not scenarios or not all(isinstance(s, str) for s in scenarios):
         raise GasbenchError(f"{where}: scenarios must be a non-empty list of scenario names or .yaml paths")
-    planners = data.get("planners", ["conv-spp"])
-    if isinstance(planners, str):
-        planners = [planners]
-    if not isinstance(planners, list) or not planners:
-        raise GasbenchError(f"{where}: planners must be a non-empty list of {', '.join(planner_names())}")
-    for p in planners:
-        if p not in planner_names():
-            raise GasbenchError(f"{where}: unknown planner '{p}'{did_you_mean(str(p), planner_names())}; "
-                                f"allowed: {', '.join(planner_names())}")
+    planners = _planner_list(where, data.get("planners", ["conv-spp"]))
     tour = data.get("tour", "improved")
     if tour not in TOUR_METHODS:
         raise GasbenchError(f"{where}: tour = {tour!r}{did_you_mean(str(tour), TOUR_METHODS)}; "
@@ -332,14 +348,14 @@ def expand(spec: SweepSpec) -> list[Task]:
         seeds = spec.seeds or (base.trials.seed,)
         n_trials = (spec.trials or base.trials.count) if spec.kind == "run" else 0
         for block in spec.grid:
-            keys = list(block)
+            keys = [k for k in block if k != BLOCK_PLANNERS]
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
                 label = ", ".join(f"{k}={v!r}" for k, v in params.items())
                 scenario = apply_overrides(base, params, where=f"{where}: grid ({label})") if params else base
                 sd = json.loads(json.dumps(scenario.to_dict()))
                 params = json.loads(json.dumps(params))
-                for planner in spec.planners:
+                for planner in spec.block_planners(block):
                     for seed in seeds:
                         s = int(seed) if spec.kind == "run" else 0
                         tid = task_id(spec.kind, sd, params, planner, spec.tour, spec.time_limit_s, s, n_trials)

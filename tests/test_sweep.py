@@ -7,6 +7,7 @@ that kill processes are marked slow (CI runs them).
 
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import sqlite3
@@ -78,8 +79,26 @@ def test_fig7_spec_is_the_papers_grid():
     assert min(g["map.random.n"]) == 3 and max(g["map.random.n"]) == 70
     assert len(g["map.random.seed"]) == 10
     assert set(g["sensing.radius_m"]) == {15, 30} and set(g["sensing.fov_deg"]) == {180, 90}
-    assert set(spec.planners) == {"conv-spp", "exact", "greedy"} and spec.time_limit_s
-    assert spec.overrides["map.random.obstacle_fraction"] == 0.1
+    assert spec.time_limit_s and spec.overrides["map.random.obstacle_fraction"] == 0.1
+    tasks = expand(spec)
+    sizes = collections.defaultdict(set)
+    for t in tasks:
+        sizes[t.planner].add(t.params["map.random.n"])
+    assert sizes["conv-spp"] == sizes["greedy"] == set(g["map.random.n"])
+    assert sizes["exact"] == {n for n in g["map.random.n"] if n <= 26}  # the paper's brute-force range
+    assert len(tasks) == 12 * 10 * 4 * 2 + 7 * 10 * 4
+
+
+def test_grid_blocks_may_name_their_own_planners():
+    spec = _spec(grid=[{"map.random.n": [5, 6], "planners": ["greedy", "conv-spp"]},
+                       {"map.random.n": [5], "planners": "exact"},
+                       {"map.random.n": [7]}], planners=["random"])
+    got = sorted((t.params["map.random.n"], t.planner) for t in expand(spec))
+    assert got == [(5, "conv-spp"), (5, "exact"), (5, "greedy"), (6, "conv-spp"), (6, "greedy"), (7, "random")]
+    assert spec.swept_keys == ["map.random.n"]
+    assert spec_from_dict(spec.to_dict()).grid == spec.grid  # round-trips
+    with pytest.raises(GasbenchError, match=r"grid\[1\]: unknown planner 'exakt'.*did you mean 'exact'"):
+        _spec(grid=[{"map.random.n": [5]}, {"map.random.n": [5], "planners": ["exakt"]}])
 
 
 @pytest.mark.parametrize(("change", "message"), [
