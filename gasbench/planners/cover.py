@@ -12,7 +12,9 @@ Three planners share one interface, :func:`plan_cover`, and return a :class:`Cov
 * ``exact`` — the full ILP with HiGHS, warm-started, with a time limit and gap;
 * ``greedy`` — the classic greedy set cover (most newly seen cells per second).
 
-All three first apply the exact reductions of :mod:`gasbench.planners.reduce`.
+The exact reductions of :mod:`gasbench.planners.reduce` shrink the exact ILP and
+conv-SPP's final ILP on the support; conv-SPP's LPs run on the full problem (their
+column generation never looks at the columns the reductions would drop).
 """
 
 from __future__ import annotations
