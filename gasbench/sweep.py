@@ -1040,7 +1040,8 @@ def register_cli(sub: argparse._SubParsersAction, commands: dict[str, Callable[[
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster instead (e.g. tcp://10.0.0.5:8786); needs gasbench[dist]")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2",
-                   help="replace (or add) one grid axis of the spec (repeatable), e.g. --grid map.random.n=3,6,9")
+                   help="replace one grid axis in every grid block that has it (else add it to the first "
+                        "block); repeatable, e.g. --grid map.random.n=3,6,9")
     p.add_argument("--time-limit", type=float, metavar="S", help="replace the spec's time_limit_s (exact solvers)")
     p.add_argument("--timeout", type=float, metavar="S", help="replace the spec's per-task timeout_s")
     p.add_argument("--retry-failed", action="store_true", help="also rerun tasks recorded as error or timeout")

@@ -7,6 +7,7 @@ that kill processes are marked slow (CI runs them).
 
 from __future__ import annotations
 
+import argparse
 import collections
 import os
 import signal
@@ -24,6 +25,7 @@ from gasbench.errors import GasbenchError
 from gasbench.sweep import (
     LEDGER_NAME,
     Ledger,
+    _spec_for_args,
     expand,
     load_spec,
     run_sweep,
@@ -99,6 +101,20 @@ def test_grid_blocks_may_name_their_own_planners():
     assert spec_from_dict(spec.to_dict()).grid == spec.grid  # round-trips
     with pytest.raises(GasbenchError, match=r"grid\[1\]: unknown planner 'exakt'.*did you mean 'exact'"):
         _spec(grid=[{"map.random.n": [5]}, {"map.random.n": [5], "planners": ["exakt"]}])
+
+
+
+def test_cli_grid_override_replaces_the_axis_in_every_block(capsys):
+    """fig7.yaml has two blocks (conv-SPP + greedy on every size, exact up to 26 x 26);
+    --grid replaces the axis in both, so every planner runs on exactly the given sizes."""
+    spec = REPO / "experiments" / "fig7.yaml"
+    assert main(["sweep", str(spec), "--dry-run", "--grid", "map.random.n=3,30", "--grid", "map.random.seed=0"]) == 0
+    assert "24 plan task(s)" in capsys.readouterr().out  # 2 sizes x 4 (r, φ) x 3 planners
+    args = argparse.Namespace(spec=str(spec), resume=None, out=None, time_limit=None, timeout=None,
+                              grid=["map.random.n=3,30", "map.random.seed=0"])
+    tasks = expand(_spec_for_args(args)[0])
+    by_size = collections.Counter((t.params["map.random.n"], t.planner) for t in tasks)
+    assert by_size == {(n, p): 4 for n in (3, 30) for p in ("conv-spp", "greedy", "exact")}
 
 
 @pytest.mark.parametrize(("change", "message"), [
