@@ -193,10 +193,6 @@ def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = Fals
         label, color, marker = PLANNER_STYLE.get(planner, (planner, None, "x"))
         g = rows.groupby(x)[metric]
         mean, lo, hi = g.mean(), g.min(), g.max()
-        if metric == "time_cover_s" and planner == "exact" and "cover_status" in rows:
-            n_lim = int((rows["cover_status"] == "time_limit").sum())
-            if n_lim:
-                label = f"{label}, {n_lim} at time limit"
         line = ax.plot(mean.index, mean.to_numpy(), marker=marker, ms=4, lw=1.4, color=color, label=label)[0]
         if metric == "time_cover_s":
             ax.fill_between(mean.index, lo.to_numpy(), hi.to_numpy(), color=line.get_color(), alpha=0.18, lw=0)
@@ -217,7 +213,12 @@ def plot_fig7(df: pd.DataFrame, x: str, panel_keys: Sequence[str], metric: str =
     for ax, (title, sub) in zip(axes, panels, strict=False):
         _plan_axis(sub, ax, x, metric, log=metric != "configurations")
         failed = int((sub["status"] != "ok").sum())
-        ax.set_title(title + (f"  ({failed} task(s) failed)" if failed else ""), fontsize=10)
+        notes = [f"{failed} task(s) failed"] if failed else []
+        exact = sub[(sub["status"] == "ok") & (sub["planner"] == "exact")]
+        if metric == "time_cover_s" and len(exact) and "cover_status" in exact:
+            n_lim = int((exact["cover_status"] == "time_limit").sum())
+            notes.append(f"exact: {n_lim}/{len(exact)} at time limit")
+        ax.set_title(title + (f"  ({'; '.join(notes)})" if notes else ""), fontsize=10)
         ax.set_ylabel("sensing configurations" if metric == "configurations" else "cover computation time [s]")
     for ax in axes[len(panels):]:
         ax.set_visible(False)

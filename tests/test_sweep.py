@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -421,3 +422,23 @@ def test_run_sweep_report_draws_detection_figures(tmp_path, capsys):
 
     trials = pd.read_csv(tmp_path / "trials.csv")
     assert len(trials) == 3 and (tmp_path / "table1.md").exists()
+
+
+def test_fig7b_panels_count_exact_runs_at_the_time_limit():
+    """Each Fig. 7(b) panel says how many of its exact runs stopped at the time limit, so
+    a reader knows which exact times are limits rather than proofs."""
+    from gasbench.report import plot_fig7
+
+    rows = []
+    for r in (15, 30):
+        for n in (5, 10):
+            for seed in range(3):
+                for planner in ("conv-spp", "exact", "greedy"):
+                    limited = planner == "exact" and r == 30 and n == 10 and seed < 2
+                    rows.append({"status": "ok", "planner": planner, "map.random.n": n, "sensing.radius_m": r,
+                                 "map.random.seed": seed, "time_cover_s": 60.0 if limited else 0.1,
+                                 "configurations": 5, "lower_bound_configurations": 4.2,
+                                 "cover_status": "time_limit" if limited else "optimal"})
+    fig = plot_fig7(pd.DataFrame(rows), "map.random.n", ["sensing.radius_m"], metric="time_cover_s")
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
+    assert titles == ["r = 15  (exact: 0/6 at time limit)", "r = 30  (exact: 2/6 at time limit)"]
