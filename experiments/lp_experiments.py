@@ -86,17 +86,40 @@ def bench(name: str, cls_name: str) -> None:
                 first["wall"], first["cpu"] = time.perf_counter() - t, time.process_time() - p
             return x
 
-    orig = cover.ColumnGenerationLP
-    cover.ColumnGenerationLP = Timed
+    orig = cover.RowColumnGenerationLP  # what the 'highs' back end builds (cover._make_lp)
+    cover.RowColumnGenerationLP = Timed
     try:
         t, p = time.perf_counter(), time.process_time()
         res = cover.conv_spp(A, cost, cover.ConvSPPOptions(backend=cover.LPBackend.HIGHS))
         wall, cpu = time.perf_counter() - t, time.process_time() - p
     finally:
-        cover.ColumnGenerationLP = orig
+        cover.RowColumnGenerationLP = orig
     print(f"{name} {cls_name}: first LP {first['wall']:.2f}s wall / {first['cpu']:.2f}s cpu; conv-SPP "
           f"{wall:.2f}s wall / {cpu:.2f}s cpu; lb {res.lower_bound:.6f} obj {res.objective:.1f} "
           f"iters {res.info['iterations']} status {res.status} timings {res.timings}", flush=True)
+
+def solvers(name: str) -> None:
+    """The first (unweighted) LP on the raw instance: row/column generation against HiGHS
+    dual simplex, IPM (with crossover) and PDLP on the whole LP [s]."""
+    from gasbench.planners.lp import RowColumnGenerationLP, highs, pass_cover_model, run_lp
+
+    A, cost, _, _ = instance(name)
+    t = time.perf_counter()
+    x = RowColumnGenerationLP(A, cost).solve(cost)
+    print(f"{name} row/column generation: {time.perf_counter() - t:.2f}s, z = {cost @ x:.6f}", flush=True)
+    for solver in ("simplex", "ipm", "pdlp"):
+        h = highs()
+        pass_cover_model(h, A, cost, integer=False)
+        h.setOptionValue("solver", solver)
+        t = time.perf_counter()
+        run_lp(h)
+        print(f"{name} whole LP, {solver}: {time.perf_counter() - t:.2f}s, "
+              f"z = {h.getInfo().objective_function_value:.6f}", flush=True)
+
+
+if __name__ == "__main__" and sys.argv[1] == "solvers":
+    for name in sys.argv[2:]:
+        solvers(name)
 
 if __name__ == "__main__" and sys.argv[1] == "check":
     for name in sys.argv[2:]:

@@ -56,6 +56,18 @@ def _pid(worker: str) -> int:
     return int(worker.split()[0].rsplit(":", 1)[1])
 
 
+def _killer():
+    """(killed pids, on_result hook) that SIGKILLs the worker of the first result, once."""
+    killed: list[int] = []
+
+    def kill_one(task, row):
+        if not killed and row.get("worker"):
+            killed.append(_pid(row["worker"]))
+            os.kill(killed[0], signal.SIGKILL)
+
+    return killed, kill_one
+
+
 def _long_spec(tmp_path: Path, n_maps: int = 12) -> Path:
     """~2 × n_maps tasks of 0.05-1.5 s each on 12 × 12 maps: long enough to kill things mid-way."""
     path = tmp_path / "long.yaml"
@@ -308,12 +320,7 @@ def test_killed_dask_worker_still_completes(tmp_path, dask_cluster):
     from distributed import Client
 
     tasks = expand(load_spec(_long_spec(tmp_path)))
-    killed: list[int] = []
-
-    def kill_one(task, row):
-        if not killed and row.get("worker"):
-            killed.append(_pid(row["worker"]))
-            os.kill(killed[0], signal.SIGKILL)
+    killed, kill_one = _killer()
 
     with Client(dask_cluster.scheduler_address) as client:
         s = run_sweep(tasks, tmp_path / "d", client.get_executor(pure=False), max_inflight=4, on_result=kill_one)
@@ -327,12 +334,7 @@ def test_killed_dask_worker_still_completes(tmp_path, dask_cluster):
 @pytest.mark.slow
 def test_killed_local_worker_is_replaced(tmp_path):
     tasks = expand(load_spec(_long_spec(tmp_path)))
-    killed: list[int] = []
-
-    def kill_one(task, row):
-        if not killed and row.get("worker"):
-            killed.append(_pid(row["worker"]))
-            os.kill(killed[0], signal.SIGKILL)
+    killed, kill_one = _killer()
 
     s = run_sweep(tasks, tmp_path / "l", workers=2, on_result=kill_one)
     rows = _deterministic(tmp_path / "l")

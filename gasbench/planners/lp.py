@@ -22,6 +22,7 @@ __all__ = [
     "cover_mip",
     "highs",
     "pass_cover_model",
+    "run_lp",
     "solve_ilp",
     "status_name",
 ]
@@ -67,6 +68,14 @@ def pass_cover_model(h, A: sp.csc_matrix, cost: np.ndarray, integer: bool) -> No
 
 def status_name(h) -> str:
     return h.modelStatusToString(h.getModelStatus())
+
+
+def run_lp(h) -> None:
+    """Solve the LP held by ``h``; anything but an optimum is an error naming HiGHS's status."""
+    h.run()
+    status = status_name(h)
+    if status != "Optimal":
+        raise GasbenchError(f"conv-SPP LP did not solve (HiGHS: {status})")
 
 
 def cover_mip(A: sp.csc_matrix, cost: np.ndarray, time_limit: float, mip_gap: float = 0.0,
@@ -130,10 +139,7 @@ class FullHighsLP:
             # After a cost change the old basis stays primal feasible: primal simplex.
             self.h.setOptionValue("simplex_strategy", 4)
         self.first = False
-        self.h.run()
-        status = status_name(self.h)
-        if status != "Optimal":
-            raise GasbenchError(f"conv-SPP LP did not solve (HiGHS: {status})")
+        run_lp(self.h)
         return np.asarray(self.h.getSolution().col_value)
 
 
@@ -174,10 +180,7 @@ class ColumnGenerationLP:
         m = np.asarray(self.master, dtype=np.int32)
         self.h.changeColsCost(m.size, np.arange(m.size, dtype=np.int32), c[m])
         while True:
-            self.h.run()
-            status = status_name(self.h)
-            if status != "Optimal":
-                raise GasbenchError(f"conv-SPP LP did not solve (HiGHS: {status})")
+            run_lp(self.h)
             sol = self.h.getSolution()
             y = np.asarray(sol.row_dual)
             reduced = c - self.AT @ y
@@ -293,11 +296,8 @@ class RowColumnGenerationLP:
         cols = np.asarray(self.cols, dtype=np.int64)
         self.h.changeColsCost(cols.size, np.arange(cols.size, dtype=np.int32), c[cols])
         while True:
-            self.h.run()
+            run_lp(self.h)
             self.rounds += 1
-            status = status_name(self.h)
-            if status != "Optimal":
-                raise GasbenchError(f"conv-SPP LP did not solve (HiGHS: {status})")
             sol = self.h.getSolution()
             y = np.zeros(self.m)
             y[np.asarray(self.rows, dtype=np.int64)] = np.asarray(sol.row_dual)
