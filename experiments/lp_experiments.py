@@ -1,4 +1,9 @@
-"""Scratch measurements for the conv-SPP LP back ends (not part of the library)."""
+"""Scratch measurements for the conv-SPP LP back ends (not part of the library).
+
+Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
+build, check, bench CLASS, solvers, batches, seeds; INSTANCE is indoor, outdoor or
+SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
+"""
 
 from __future__ import annotations
 
@@ -134,6 +139,44 @@ def batches(name: str) -> None:
               f"{time.perf_counter() - t:.2f}s, {lp.rounds} rounds, master {len(lp.rows)} x {len(lp.cols)}, "
               f"z = {cost @ x:.6f}", flush=True)
 
+
+def seeds(name: str) -> None:
+    """How much of the first LP's time is finding the working set [s].
+
+    Solves the first LP by row/column generation from the greedy start, then again from
+    seeds taken from that optimum (its tight rows and positive columns, each alone and
+    together), and times HiGHS re-solving the final master after one satisfied row is
+    added: the fixed cost of a model change, paid once per generation round.
+    """
+    from gasbench.planners.lp import RowColumnGenerationLP
+
+    A, cost, _, _ = instance(name)
+    t = time.perf_counter()
+    lp = RowColumnGenerationLP(A, cost)
+    x = lp.solve(cost)
+    print(f"{name} greedy start: {time.perf_counter() - t:.2f}s, {lp.rounds} rounds, master "
+          f"{len(lp.rows)} x {len(lp.cols)}, z = {cost @ x:.6f}", flush=True)
+    tight = np.flatnonzero(np.abs(A @ x - 1.0) < 1e-9)
+    positive = np.flatnonzero(x > 1e-9)
+    for label, rows, cols in (("tight rows + positive columns", tight, positive), ("tight rows", tight, None),
+                              ("positive columns", None, positive)):
+        t = time.perf_counter()
+        seeded = RowColumnGenerationLP(A, cost, rows=rows, cols=cols)
+        xs = seeded.solve(cost)
+        print(f"{name} seeded with {label} ({0 if rows is None else rows.size} rows, "
+              f"{0 if cols is None else cols.size} columns): {time.perf_counter() - t:.2f}s, "
+              f"{seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
+    spare = np.flatnonzero(lp.row_pos < 0)[:1]
+    lp._add_rows(spare)
+    t = time.perf_counter()
+    lp.h.run()
+    print(f"{name} re-solve after adding 1 satisfied row: {time.perf_counter() - t:.3f}s, "
+          f"{lp.h.getInfo().simplex_iteration_count} simplex iterations", flush=True)
+
+
+if __name__ == "__main__" and sys.argv[1] == "seeds":
+    for name in sys.argv[2:]:
+        seeds(name)
 
 if __name__ == "__main__" and sys.argv[1] == "batches":
     for name in sys.argv[2:]:

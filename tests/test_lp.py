@@ -67,6 +67,23 @@ def test_row_column_generation_small_batches(case) -> None:
     assert lp.rounds > len(costs)
 
 
+def test_row_column_generation_from_a_working_set(case) -> None:
+    """A master seeded with a previous optimum's tight rows and positive columns is the
+    same LP: it needs fewer rounds and finds the same optimum; a poor seed (one row, no
+    extra columns) still ends at the optimum."""
+    A, cost, costs, objs = case
+    cold = RowColumnGenerationLP(A, cost, first_rows=3, row_batch=5, col_batch=5)
+    x = cold.solve(costs[0])
+    tight = np.flatnonzero(np.abs(A @ x - 1.0) < 1e-9)
+    positive = np.flatnonzero(x > 1e-9)
+    warm = RowColumnGenerationLP(A, cost, first_rows=3, row_batch=5, col_batch=5, rows=tight, cols=positive)
+    _check(warm.solve(costs[0]), A, costs[0], objs[0], 1e-7)
+    assert warm.rounds < cold.rounds
+    poor = RowColumnGenerationLP(A, cost, row_batch=5, col_batch=5, rows=np.array([0]))
+    for c, obj in zip(costs, objs, strict=True):
+        _check(poor.solve(c), A, c, obj, 1e-7)
+
+
 def test_row_column_generation_deterministic(case) -> None:
     A, cost, costs, _ = case
     xs = [[RowColumnGenerationLP(A, cost).solve(c) for c in costs[:2]] for _ in range(2)]

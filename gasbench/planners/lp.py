@@ -227,10 +227,14 @@ class RowColumnGenerationLP:
         row_batch: most rows added per round.
         col_batch: most columns added per round.
         overlap: row-similarity threshold of the row selection, in (0, 1].
+        rows: initial row set instead of the ``first_rows`` dissimilar ones (a warm start
+            from a predicted working set, e.g. a previous solve's tight rows).
+        cols: columns to start with besides the greedy cover.
     """
 
     def __init__(self, A: sp.csc_matrix, cost: np.ndarray, first_rows: int = 200, row_batch: int = 200,
-                 col_batch: int = 200, overlap: float = 0.3):
+                 col_batch: int = 200, overlap: float = 0.3, rows: np.ndarray | None = None,
+                 cols: np.ndarray | None = None):
         import highspy
 
         self._inf = highspy.kHighsInf
@@ -245,9 +249,13 @@ class RowColumnGenerationLP:
         self.cols: list[int] = []
         self.h = highs()
         start = _greedy_core(self.A.T.tocsr(), cost, np.zeros(self.m, dtype=bool))
-        self._add_cols(np.sort(start), cost)
-        counts = np.diff(self.R.indptr)
-        self._add_rows(np.sort(self._dissimilar(np.argsort(counts, kind="stable"), first_rows)))
+        if cols is not None:
+            start = np.union1d(start, np.asarray(cols, dtype=np.int64))
+        self._add_cols(np.unique(start), cost)
+        if rows is None:
+            counts = np.diff(self.R.indptr)
+            rows = self._dissimilar(np.argsort(counts, kind="stable"), first_rows)
+        self._add_rows(np.unique(np.asarray(rows, dtype=np.int64)))
         self.rounds = 0  # master solves so far
 
     def _dissimilar(self, candidates: np.ndarray, k: int) -> np.ndarray:
