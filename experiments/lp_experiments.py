@@ -1,7 +1,8 @@
 """Scratch measurements for the conv-SPP LP back ends (not part of the library).
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
-build, check, bench CLASS, solvers, batches, seeds; INSTANCE is indoor, outdoor or
+build, check, bench CLASS, solvers, batches, seeds,
+near-seeds; INSTANCE is indoor, outdoor or
 SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
 """
 
@@ -174,9 +175,44 @@ def seeds(name: str) -> None:
           f"{lp.h.getInfo().simplex_iteration_count} simplex iterations", flush=True)
 
 
+def near_seeds(name: str) -> None:
+    """How good a predicted working set must be [s]: the first LP seeded with its own
+    optimum's working set, then with near misses of it: supersets (rows covered at most
+    1.2-2 times, columns of reduced cost at most 0.05-0.2) and subsets (5 % or 20 % of the
+    tight rows or positive columns dropped at random, seed 0).  An approximate LP solver
+    could only predict such near misses."""
+    from gasbench.planners.lp import RowColumnGenerationLP
+
+    A, cost, _, _ = instance(name)
+    lp = RowColumnGenerationLP(A, cost)
+    x = lp.solve(cost)
+    y = np.zeros(A.shape[0])
+    y[np.asarray(lp.rows)] = np.asarray(lp.h.getSolution().row_dual)
+    reduced = cost - A.T @ y
+    cover = A @ x
+    tight, positive = np.flatnonzero(cover <= 1 + 1e-9), np.flatnonzero(x > 1e-9)
+    rng = np.random.default_rng(0)
+    cases = [("own optimum", tight, positive)]
+    cases += [(f"rows covered <= {d}", np.flatnonzero(cover <= d), positive) for d in (1.2, 1.5, 2.0)]
+    cases += [(f"columns reduced cost <= {e}", tight, np.flatnonzero(reduced <= e)) for e in (0.05, 0.1, 0.2)]
+    for f in (0.05, 0.2):
+        cases.append((f"{f:.0%} of the rows dropped", tight[rng.random(tight.size) > f], positive))
+        cases.append((f"{f:.0%} of the columns dropped", tight, positive[rng.random(positive.size) > f]))
+    for label, rows, cols in cases:
+        t = time.perf_counter()
+        seeded = RowColumnGenerationLP(A, cost, rows=rows, cols=cols)
+        xs = seeded.solve(cost)
+        print(f"{name} seeded with {label} ({rows.size} rows, {cols.size} columns): "
+              f"{time.perf_counter() - t:.2f}s, {seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
+
+
 if __name__ == "__main__" and sys.argv[1] == "seeds":
     for name in sys.argv[2:]:
         seeds(name)
+
+if __name__ == "__main__" and sys.argv[1] == "near-seeds":
+    for name in sys.argv[2:]:
+        near_seeds(name)
 
 if __name__ == "__main__" and sys.argv[1] == "batches":
     for name in sys.argv[2:]:
