@@ -117,7 +117,10 @@ def test_support_ilp_reduction_keeps_the_support_optimum(seed):
 def test_bound_exact_convspp_greedy_order(n, r, fov, seed):
     c, cost = problem(n, r, fov, seed)
     cs = conv_spp(c.V, cost)
-    ex = exact_cover(c.V, cost, time_limit=120, warm_start=cs.selected)
+    # The limit is a safety net, not a speed assertion: single-threaded HiGHS is
+    # deterministic, and 26 x 26 (seed 1) proves 13 in 5202 nodes, 60-90 s when the
+    # machine is quiet but past 120 s when other jobs share its cores.
+    ex = exact_cover(c.V, cost, time_limit=900, warm_start=cs.selected)
     gr = greedy_cover(c.V, cost)
     for cov in (cs, ex, gr):
         assert c.covers_all(cov.selected), cov.planner
