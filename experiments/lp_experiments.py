@@ -2,7 +2,7 @@
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
 build, check, bench CLASS, solvers, batches, seeds,
-near-seeds; INSTANCE is indoor, outdoor or
+near-seeds, phases; INSTANCE is indoor, outdoor or
 SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
 """
 
@@ -206,9 +206,27 @@ def near_seeds(name: str) -> None:
               f"{time.perf_counter() - t:.2f}s, {seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
 
 
+def phases(name: str) -> None:
+    """conv-SPP's seconds per phase on an instance: first LP, second LP, the re-weighted
+    LPs (k >= 2), the support ILP, and the total; with iterations, selection and bound."""
+    from gasbench.planners.cover import conv_spp
+
+    A, cost, _, _ = instance(name)
+    c = conv_spp(A, cost)
+    t = c.trace
+    print(f"{name}: {len(t)} iterations, {c.n_selected} selected, LB {c.lower_bound:.3f}; first LP "
+          f"{t[0]['seconds']:.2f}s, second {t[1]['seconds'] if len(t) > 1 else 0.0:.2f}s, k>=2 "
+          f"{sum(r['seconds'] for r in t[1:]):.2f}s, ILP {c.timings['ilp']:.2f}s, total {c.timings['total']:.2f}s",
+          flush=True)
+
+
 if __name__ == "__main__" and sys.argv[1] == "seeds":
     for name in sys.argv[2:]:
         seeds(name)
+
+if __name__ == "__main__" and sys.argv[1] == "phases":
+    for name in sys.argv[2:]:
+        phases(name)
 
 if __name__ == "__main__" and sys.argv[1] == "near-seeds":
     for name in sys.argv[2:]:
