@@ -49,11 +49,11 @@ def instance(name: str) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.nd
     return out
 
 
-if __name__ == "__main__" and sys.argv[1] == "build":
-    for name in sys.argv[2:]:
-        t = time.perf_counter()
-        A, cost, Ar, cr = instance(name)
-        print(name, A.shape, A.nnz, "reduced", Ar.shape, Ar.nnz, f"{time.perf_counter() - t:.1f}s")
+def build(name: str) -> None:
+    """Build (and cache) an instance; print its raw and reduced sizes."""
+    t = time.perf_counter()
+    A, _, Ar, _ = instance(name)
+    print(name, A.shape, A.nnz, "reduced", Ar.shape, Ar.nnz, f"{time.perf_counter() - t:.1f}s")
 
 
 def reweight_check(name: str, n_iter: int = 6) -> None:
@@ -220,30 +220,16 @@ def phases(name: str) -> None:
           flush=True)
 
 
-if __name__ == "__main__" and sys.argv[1] == "seeds":
-    for name in sys.argv[2:]:
-        seeds(name)
 
-if __name__ == "__main__" and sys.argv[1] == "phases":
-    for name in sys.argv[2:]:
-        phases(name)
+COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
+            "near-seeds": near_seeds, "phases": phases}
 
-if __name__ == "__main__" and sys.argv[1] == "near-seeds":
-    for name in sys.argv[2:]:
-        near_seeds(name)
-
-if __name__ == "__main__" and sys.argv[1] == "batches":
-    for name in sys.argv[2:]:
-        batches(name)
-
-if __name__ == "__main__" and sys.argv[1] == "solvers":
-    for name in sys.argv[2:]:
-        solvers(name)
-
-if __name__ == "__main__" and sys.argv[1] == "check":
-    for name in sys.argv[2:]:
-        reweight_check(name)
-
-if __name__ == "__main__" and sys.argv[1] == "bench":
-    for name in sys.argv[3:]:
-        bench(name, sys.argv[2])
+if __name__ == "__main__":
+    if len(sys.argv) > 2 and sys.argv[1] == "bench":
+        for name in sys.argv[3:]:
+            bench(name, sys.argv[2])
+    elif len(sys.argv) > 1 and sys.argv[1] in COMMANDS:
+        for name in sys.argv[2:]:
+            COMMANDS[sys.argv[1]](name)
+    else:
+        sys.exit(__doc__)
