@@ -275,8 +275,9 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
             # Later LPs only over the first LP's support: a column at 0 has the largest
             # weight (W = 1), so the weighted LPs have no reason to bring it back.  Their
             # master starts from the first LP's tight rows, which is where the weighted
-            # optima bind too (measured: the second LP 1.1 -> 0.44 s on outdoor and
-            # 1.4 -> 0.64 s on a 70 x 70 map, same iterates).
+            # optima bind too (`lp_experiments.py phases`: the second LP 1.22 -> 0.49 s
+            # on outdoor and 1.47 -> 0.69 s on a 70 x 70 map, same iteration count; the
+            # LPs are exact either way, but ties between optima may resolve otherwise).
             active = np.flatnonzero(x > 1e-9)
             tight = np.flatnonzero(red.A @ x <= 1.0 + 1e-9)
             lp = _make_lp(red.A[:, active], red.cost[active], options, rows=tight)
