@@ -1,9 +1,8 @@
 """Scratch measurements for the conv-SPP LP back ends (not part of the library).
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
-build, check, bench CLASS, solvers, batches, seeds,
-near-seeds, phases; INSTANCE is indoor, outdoor or
-SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
+build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases; INSTANCE is
+indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
 """
 
 from __future__ import annotations
@@ -141,6 +140,19 @@ def batches(name: str) -> None:
               f"z = {cost @ x:.6f}", flush=True)
 
 
+def _seeded(name: str, A: sp.csc_matrix, cost: np.ndarray, label: str, rows: np.ndarray | None,
+            cols: np.ndarray | None) -> None:
+    """Time the first LP from a master seeded with ``rows`` and ``cols`` [s] and print it."""
+    from gasbench.planners.lp import RowColumnGenerationLP
+
+    t = time.perf_counter()
+    seeded = RowColumnGenerationLP(A, cost, rows=rows, cols=cols)
+    xs = seeded.solve(cost)
+    print(f"{name} seeded with {label} ({0 if rows is None else rows.size} rows, "
+          f"{0 if cols is None else cols.size} columns): {time.perf_counter() - t:.2f}s, "
+          f"{seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
+
+
 def seeds(name: str) -> None:
     """How much of the first LP's time is finding the working set [s].
 
@@ -161,12 +173,7 @@ def seeds(name: str) -> None:
     positive = np.flatnonzero(x > 1e-9)
     for label, rows, cols in (("tight rows + positive columns", tight, positive), ("tight rows", tight, None),
                               ("positive columns", None, positive)):
-        t = time.perf_counter()
-        seeded = RowColumnGenerationLP(A, cost, rows=rows, cols=cols)
-        xs = seeded.solve(cost)
-        print(f"{name} seeded with {label} ({0 if rows is None else rows.size} rows, "
-              f"{0 if cols is None else cols.size} columns): {time.perf_counter() - t:.2f}s, "
-              f"{seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
+        _seeded(name, A, cost, label, rows, cols)
     spare = np.flatnonzero(lp.row_pos < 0)[:1]
     lp._add_rows(spare)
     t = time.perf_counter()
@@ -199,15 +206,11 @@ def near_seeds(name: str) -> None:
         cases.append((f"{f:.0%} of the rows dropped", tight[rng.random(tight.size) > f], positive))
         cases.append((f"{f:.0%} of the columns dropped", tight, positive[rng.random(positive.size) > f]))
     for label, rows, cols in cases:
-        t = time.perf_counter()
-        seeded = RowColumnGenerationLP(A, cost, rows=rows, cols=cols)
-        xs = seeded.solve(cost)
-        print(f"{name} seeded with {label} ({rows.size} rows, {cols.size} columns): "
-              f"{time.perf_counter() - t:.2f}s, {seeded.rounds} rounds, z = {cost @ xs:.6f}", flush=True)
+        _seeded(name, A, cost, label, rows, cols)
 
 
 def phases(name: str) -> None:
-    """conv-SPP's seconds per phase on an instance: first LP, second LP, the re-weighted
+    """conv-SPP's seconds per phase on an instance [s]: first LP, second LP, the re-weighted
     LPs (k >= 2), the support ILP, and the total; with iterations, selection and bound."""
     from gasbench.planners.cover import conv_spp
 
@@ -218,7 +221,6 @@ def phases(name: str) -> None:
           f"{t[0]['seconds']:.2f}s, second {t[1]['seconds'] if len(t) > 1 else 0.0:.2f}s, k>=2 "
           f"{sum(r['seconds'] for r in t[1:]):.2f}s, ILP {c.timings['ilp']:.2f}s, total {c.timings['total']:.2f}s",
           flush=True)
-
 
 
 COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
