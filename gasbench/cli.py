@@ -251,6 +251,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise GasbenchError(f"--trials must be >= 1, got {args.trials}")
     if args.workers < 1:
         raise GasbenchError(f"--workers must be >= 1, got {args.workers}")
+    if args.seed is not None and args.seed < 0:
+        raise GasbenchError(f"--seed must be >= 0, got {args.seed}")
     scenario = _scenario_from_args(args)
     n_trials = args.trials or scenario.trials.count
     seed = scenario.trials.seed if args.seed is None else args.seed

@@ -115,6 +115,8 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
     if workers < 1:
         raise GasbenchError(f"workers must be >= 1, got {workers}")
     first = scenario.trials.seed if seed is None else int(seed)
+    if first < 0:
+        raise GasbenchError(f"the first trial seed must be >= 0, got {first}")
     seeds = tuple(range(first, first + int(trials)))
     say = on_event or (lambda _msg: None)
     problem = problem or load_problem(scenario)
@@ -164,9 +166,11 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
 
 
 def _fmt(value: Any, spec: str) -> str:
+    """``value`` formatted by ``spec``, "–" for a missing one.  Counts ("d") are taken as
+    whole numbers, since a failed planner's NaN turns their columns to floats."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
-    return format(value, spec)
+    return format(int(value), spec) if spec == "d" else format(value, spec)
 
 
 def comparison_markdown(table: pd.DataFrame) -> str:
@@ -179,7 +183,7 @@ def comparison_markdown(table: pd.DataFrame) -> str:
             lines.append(f"| {r['planner']} | failed: {r['error']} | | | | | | | |")
             continue
         det = (f"{int(r['detected'])}/{int(r['sources'])} ({100 * r['detection_rate']:.0f}%)"
-               if isinstance(r["sources"], (int, np.integer)) and r["sources"] > 0 else "–")
+               if pd.notna(r["sources"]) and r["sources"] > 0 else "–")
         lines.append(
             f"| {r['planner']} | {int(r['configurations'])} | {_fmt(r['mission_time_s'], '.0f')} "
             f"| {_fmt(r['online_mission_time_s'], '.0f')} | {_fmt(r['planning_time_s'], '.2f')} "

@@ -60,7 +60,9 @@ SOURCE_COLUMNS = ["scenario", "planner", "seed", "source", "x", "y", "z", "rate_
 
 
 def trial_rng(scenario: Scenario, seed: int) -> np.random.Generator:
-    """The trial's generator, from the trial seed and a stable hash of the scenario name."""
+    """The trial's generator, from the trial seed (>= 0) and a stable hash of the scenario name."""
+    if int(seed) < 0:
+        raise GasbenchError(f"trial seed must be a whole number >= 0, got {seed}")
     return np.random.default_rng([int(seed), zlib.crc32(scenario.name.encode())])
 
 

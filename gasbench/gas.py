@@ -146,7 +146,7 @@ class Source:
         x: release position east [m], world frame.
         y: release position north [m], world frame.
         z: release height above ground [m], >= 0.
-        rate: methane emission rate [g/s], >= 0 (1 g/s ≈ 5.4 L/min of pure methane).
+        rate: methane emission rate [g/s], >= 0 (1 g/s ≈ 92 L/min = 5.5 m³/h of pure methane at 25 °C).
     """
 
     x: float

@@ -401,6 +401,8 @@ def _validate(s: Scenario, where: str) -> None:
             raise _fail(where, "map.random.n", m.random.n, "a whole number >= 1")
         if not 0 <= m.random.obstacle_fraction < 1:
             raise _fail(where, "map.random.obstacle_fraction", m.random.obstacle_fraction, "a number in [0, 1)")
+        if m.random.seed < 0:
+            raise _fail(where, "map.random.seed", m.random.seed, "a whole number >= 0")
     se = s.sensing
     if se.headings < 1:
         raise _fail(where, "sensing.headings", se.headings, "a whole number >= 1")
@@ -452,8 +454,13 @@ def _validate(s: Scenario, where: str) -> None:
     _positive(where, "sensor.noise_std_ppm_m", so.noise_std_ppm_m, strict=False)
     _positive(where, "sensor.threshold_ppm_m", so.threshold_ppm_m)
     _positive(where, "sensor.max_range_m", so.max_range_m)
+    if so.max_range_m is not None and se.radius_m is not None and se.radius_m > so.max_range_m:
+        raise _fail(where, "sensing.radius_m", se.radius_m,
+                    f"at most sensor.max_range_m = {so.max_range_m} m (the instrument's longest usable beam)")
     if s.trials.count < 1:
         raise _fail(where, "trials.count", s.trials.count, "a whole number >= 1")
+    if s.trials.seed < 0:
+        raise _fail(where, "trials.seed", s.trials.seed, "a whole number >= 0")
 
 
 # -- loading --------------------------------------------------------------------------

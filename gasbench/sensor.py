@@ -46,7 +46,8 @@ class TDLAS:
         noise_std_ppm_m: standard deviation of the Gaussian reading noise [ppm·m], >= 0.
         threshold_ppm_m: a reading above this is a detection [ppm·m], > 0.
         max_range_m: longest usable beam [m], > 0 (the LaserMethane mini works to
-            about 30 m on ordinary surfaces); planners cap beams at it.
+            about 30 m on ordinary surfaces); a scenario's sensing radius may not
+            exceed it.
     """
 
     background_ppm_m: float = 100.0

@@ -128,6 +128,8 @@ def test_trial_is_deterministic_and_sources_are_covered(rooms):
 def test_run_bad_input(tmp_path, capsys):
     assert main(["run", "indoor", "--trials", "0", "--out", str(tmp_path / "a")]) == 2
     assert "--trials must be >= 1" in capsys.readouterr().err
+    assert main(["run", "indoor", "--seed", "-1", "--out", str(tmp_path / "s")]) == 2
+    assert "--seed must be >= 0, got -1" in capsys.readouterr().err
     assert main(["run", "indor", "--out", str(tmp_path / "b")]) == 2
     assert "did you mean 'indoor'" in capsys.readouterr().err
     assert main(["run", "indoor", "--planner", "best", "--out", str(tmp_path / "c")]) == 2

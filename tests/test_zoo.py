@@ -151,6 +151,29 @@ def test_compare_library_and_table():
     assert len(fig.axes) == 5
 
 
+def test_compare_keeps_going_when_a_planner_fails(monkeypatch):
+    import gasbench.pipeline as pipeline
+
+    real = pipeline.plan_scenario
+
+    def plan_or_fail(scenario, planner, **kw):
+        if planner == "random":
+            raise GasbenchError("no plan today")
+        return real(scenario, planner=planner, **kw)
+
+    monkeypatch.setattr(pipeline, "plan_scenario", plan_or_fail)
+    res = compare(load_scenario("random-8"), ["greedy", "random"], trials=1)
+    t = res.table
+    assert t["status"].tolist() == ["ok", "error"] and t.loc[1, "error"] == "no plan today"
+    md = comparison_markdown(t)  # the failed row's NaNs turn the count columns to floats
+    greedy_row = next(line for line in md.splitlines() if line.startswith("| greedy |"))
+    n_src, n_fp, n_fn = (int(t.loc[0, k]) for k in ("sources", "false_positives", "false_negatives"))
+    assert f"{int(t.loc[0, 'detected'])}/{n_src} (" in greedy_row
+    assert greedy_row.endswith(f"| {n_fp} | {n_fn} |")
+    assert "| random | failed: no plan today |" in md
+    assert len(plot_comparison(t).axes) == 5
+
+
 def test_cli_compare(tmp_path, capsys):
     out = tmp_path / "cmp"
     rc = main(["compare", "random-8", "--planners", "conv-spp,random", "lawnmower", "--trials", "1",
@@ -168,5 +191,7 @@ def test_cli_compare_bad_input(tmp_path, capsys):
     assert main(["compare", "random-8", "--planners", "conv-sp", "--out", str(tmp_path / "a")]) == 2
     assert "did you mean 'conv-spp'" in capsys.readouterr().err
     assert main(["compare", "random-8", "--trials", "0", "--out", str(tmp_path / "b")]) == 2
+    assert main(["compare", "random-8", "--seed", "-1", "--out", str(tmp_path / "d")]) == 2
+    assert "seed must be >= 0, got -1" in capsys.readouterr().err
     assert main(["compare", "nowhere", "--out", str(tmp_path / "c")]) == 2
     assert "unknown scenario" in capsys.readouterr().err
