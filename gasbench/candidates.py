@@ -335,7 +335,7 @@ def build_candidates(grid: OccupancyGrid, geometry: SensorGeometry) -> Candidate
         refs.append(corners)
         refs.append(np.array([base_target + u_i]))
         ptr.append(ptr[-1] + len(cells) + len(corners) + 1)
-    ref = np.concatenate(refs).astype(np.intp)
+    ref = np.concatenate(refs).astype(np.intp) if refs else np.zeros(0, dtype=np.intp)  # r < 1 cell: own cell only
 
     # blocked[u] = OR of the referenced rows, in chunks of ~64 MB of gathered rows.
     ptr_full = np.asarray(ptr, dtype=np.intp)

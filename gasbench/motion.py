@@ -75,7 +75,8 @@ class PoseGraph:
         while node != source:
             node = int(pred_row[node])
             if node < 0:
-                raise GasbenchError(f"pose {target} is not reachable from pose {source}")
+                raise GasbenchError(f"pose-graph node {target} is not reachable from node {source} "
+                                    "(node = free-cell index x headings + heading)")
             out.append(node)
         return out[::-1]
 
@@ -115,8 +116,8 @@ def build_pose_graph(grid: OccupancyGrid, n_headings: int, move_time: float, rot
     """
     if n_headings < 1:
         raise GasbenchError(f"number of headings must be >= 1, got {n_headings}")
-    if not move_time > 0 or rotate_time < 0:
-        raise GasbenchError(f"need move time > 0 and rotate time >= 0, got {move_time}, {rotate_time}")
+    if not (math.isfinite(move_time) and move_time > 0 and math.isfinite(rotate_time) and rotate_time >= 0):
+        raise GasbenchError(f"need a finite move time > 0 s and rotate time >= 0 s, got {move_time}, {rotate_time}")
     free = grid.free
     rows, cols = grid.shape
     cells = np.argwhere(free)

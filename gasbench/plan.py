@@ -34,9 +34,16 @@ import dataclasses
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from gasbench.candidates import Candidates
+    from gasbench.grid import OccupancyGrid
+    from gasbench.motion import PoseGraph
+    from gasbench.planners.cover import Cover
+    from gasbench.planners.tour import Tour
 
 from gasbench.errors import GasbenchError
 
@@ -117,6 +124,9 @@ class Plan:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "plan") -> Plan:
+        if not isinstance(d, dict):
+            raise GasbenchError(f"{where}: not a valid gasbench plan (a JSON object is needed, got "
+                                f"{type(d).__name__})")
         if d.get("schema") != SCHEMA:
             raise GasbenchError(f"{where}: schema {d.get('schema')!r} is not {SCHEMA!r}")
         try:
@@ -129,8 +139,8 @@ class Plan:
                 return_path=tuple(tuple(int(v) for v in p) for p in d["return_path"]),
                 return_time_s=float(d["return_time_s"]), bounds=d["bounds"], timings=d["timings"],
             )
-        except (KeyError, TypeError) as exc:
-            raise GasbenchError(f"{where}: not a valid gasbench plan ({exc})") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise GasbenchError(f"{where}: not a valid gasbench plan ({type(exc).__name__}: {exc})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:
@@ -147,11 +157,11 @@ class Plan:
 def build_plan(
     *,
     scenario: str,
-    grid,
-    cands,
-    graph,
-    cover,
-    tour,
+    grid: OccupancyGrid,
+    cands: Candidates,
+    graph: PoseGraph,
+    cover: Cover,
+    tour: Tour,
     start_node: int,
     dist_pred: tuple[np.ndarray, np.ndarray],
     tour_nodes: np.ndarray,

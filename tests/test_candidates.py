@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference import segment_blocked, visibility_reference
 
-from gasbench.candidates import SensorGeometry, build_candidates, crossings
-from gasbench.errors import GasbenchError
+from gasbench.candidates import SensorGeometry, build_candidates, check_coverable, crossings
+from gasbench.errors import GasbenchError, InfeasibleError
 from gasbench.grid import OccupancyGrid, from_ascii, random_map
 
 
@@ -200,4 +200,16 @@ def test_a_cell_no_candidate_sees_is_named():
     blind = dataclasses.replace(c, VT=sp.csr_matrix(vt))
     r, col = c.cells[2]
     with pytest.raises(InfeasibleError, match=rf"\(row {r}, col {col}\)"):
+        check_coverable(blind)
+
+
+def test_radius_below_one_cell_sees_only_the_own_cell():
+    g = from_ascii("...\n.#.")
+    c = build_candidates(g, SensorGeometry(4, 0.5, math.pi))
+    assert c.V.shape == (5, 20)
+    assert np.array_equal(c.V.toarray(), np.repeat(np.eye(5, dtype=bool), 4, axis=1))
+    # a blind zone that hides every cell in range leaves them unseen, and says which
+    blind = build_candidates(g, SensorGeometry(4, 1.2, math.pi, min_range_cells=1.1))
+    assert blind.V.nnz == 0
+    with pytest.raises(InfeasibleError, match=r"5 free cell\(s\) seen by no candidate: \(row 0, col 0\)"):
         check_coverable(blind)

@@ -90,6 +90,21 @@ def test_weighted_costs_match_brute_force(seed: int) -> None:
         assert res.bound <= opt * (1 + 1e-9)
 
 
+def test_tiny_costs_keep_the_optimality_claim_honest() -> None:
+    # sensing times of order 1e-7 s (not multiples of one unit): no tolerance may pass a
+    # worse cover for optimal
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        A = rng.random((10, 14)) < 0.3
+        A[np.arange(10), rng.integers(0, 14, 10)] = True
+        V = sp.csr_matrix(A)
+        cost = (1 + rng.random(14)) * 1e-7 * np.pi
+        res = solve_exact(V, cost, time_limit=20)
+        assert is_cover(V, res.selected) and res.optimal
+        assert res.objective == pytest.approx(brute_force(V, cost), rel=1e-9)
+        assert res.bound <= res.objective
+
+
 def test_warm_start_invalid_or_partial_is_completed() -> None:
     V = build_candidates(random_map(5, 0.1, seed=4), SensorGeometry(4, 2, math.radians(90))).V
     cost = np.ones(V.shape[1])

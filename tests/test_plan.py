@@ -114,3 +114,12 @@ def test_unwritable_out_folder_is_one_clear_line(tmp_path, capsys):
     assert main(["plan", "indoor", "--planner", "greedy", "--out", str(blocker / "sub")]) == 2
     err = capsys.readouterr().err
     assert "cannot write to output folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_malformed_plan_file_names_the_file(indoor, tmp_path):
+    good = indoor.plan.to_dict()
+    for name, data in (("value.json", {**good, "return_time_s": "n/a"}), ("list.json", [1, 2])):
+        f = tmp_path / name
+        f.write_text(json.dumps(data))
+        with pytest.raises(GasbenchError, match=rf"{name}: not a valid gasbench plan"):
+            Plan.load(f)

@@ -159,6 +159,32 @@ def test_cell_seen_by_nobody_is_named():
             plan_cover(V, np.ones(2), planner)
 
 
+def test_zero_sensing_time_is_an_optimal_zero_cost_plan():
+    c, _ = problem(8, 4, 90, seed=0)
+    for planner in ("conv-spp", "exact", "greedy"):
+        cover = plan_cover(c.V, np.zeros(c.n), planner)
+        assert c.covers_all(cover.selected) and cover.objective == 0.0
+        assert cover.status != CoverStatus.REPAIRED
+    assert plan_cover(c.V, np.zeros(c.n), "conv-spp").status == CoverStatus.OPTIMAL
+
+
+@pytest.mark.parametrize(("cost", "says"), [
+    (np.ones(3), r"cost has shape \(3,\); expected \(2,\)"),
+    (np.array([1.0, -2.0]), r"cost of candidate 1 is -2.0; costs must be finite and >= 0"),
+    (np.array([np.nan, 1.0]), r"cost of candidate 0 is nan"),
+])
+def test_bad_costs_are_named(cost, says):
+    V = sp.csr_matrix(np.array([[1, 0], [1, 1]], dtype=bool))
+    for planner in ("conv-spp", "exact", "greedy"):
+        with pytest.raises(GasbenchError, match=says):
+            plan_cover(V, cost, planner)
+
+
+def test_unknown_lp_backend_lists_the_allowed_ones():
+    with pytest.raises(GasbenchError, match=r"unknown LP backend 'higs'; allowed: highs, "):
+        plan_cover(sp.eye(2, format="csr"), np.ones(2), "conv-spp", backend="higs")
+
+
 def test_unknown_planner_name():
     with pytest.raises(GasbenchError, match="did you mean 'greedy'"):
         plan_cover(sp.eye(2, format="csr"), np.ones(2), "greddy")
@@ -235,6 +261,20 @@ def test_ilp_tour_matches_held_karp():
     order, cost, optimal, _ = _ilp_tour(D, 60, improve_tour(D, repetitive_nearest_neighbour(D)))
     assert optimal and cost == pytest.approx(hk_cost)
     assert tour_cost(D, order) == pytest.approx(cost)
+
+
+def test_improve_tour_ends_at_a_local_optimum():
+    D = random_D(60, 4)
+    once = improve_tour(D, list(range(60)))  # a poor start needs hundreds of moves
+    assert tour_cost(D, improve_tour(D, once)) == pytest.approx(tour_cost(D, once), abs=1e-9)
+    assert tour_cost(D, improve_tour(D, list(range(60)), max_passes=5)) > tour_cost(D, once)
+
+
+def test_pose_graph_rejects_non_finite_times():
+    g = from_ascii("...")
+    for move, rotate in ((1.0, math.nan), (math.inf, 1.0), (0.0, 1.0)):
+        with pytest.raises(GasbenchError, match="finite move time > 0 s and rotate time >= 0 s"):
+            build_pose_graph(g, 4, move, rotate)
 
 
 def test_plan_tour_rejects_unreachable_and_bad_method():

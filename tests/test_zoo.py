@@ -111,6 +111,15 @@ def test_lawnmower_route_is_a_boustrophedon():
         assert sorted(c % H for c in route[k:k + H]) == list(range(H))
 
 
+def test_exact_counts_its_conv_spp_warm_start_in_its_time():
+    problem = load_problem(load_scenario("random-8"))
+    cover = select(problem, "exact", time_limit=20.0)
+    assert cover.timings["warm_start"] > 0
+    assert cover.timings["total"] > cover.timings["warm_start"]
+    given = select(problem, "exact", time_limit=20.0, warm_start=cover.selected)
+    assert "warm_start" not in given.timings
+
+
 def test_bad_planner_input():
     problem = load_problem(load_scenario("random-8"))
     with pytest.raises(GasbenchError, match="did you mean 'lawnmower'"):

@@ -171,6 +171,17 @@ def _repair(V: sp.csr_matrix, cost: np.ndarray, selected: np.ndarray) -> tuple[n
     return np.union1d(selected, extra).astype(np.int64), True
 
 
+def _costs(V: sp.spmatrix, cost: np.ndarray) -> np.ndarray:
+    """``cost`` as floats, checked: one finite, nonnegative sensing time [s] per candidate."""
+    c = np.asarray(cost, dtype=float)
+    if c.shape != (V.shape[1],):
+        raise GasbenchError(f"cost has shape {c.shape}; expected ({V.shape[1]},), one per candidate")
+    bad = np.flatnonzero(~np.isfinite(c) | (c < 0))
+    if bad.size:
+        raise GasbenchError(f"cost of candidate {int(bad[0])} is {float(c[bad[0]])!r}; costs must be finite and >= 0 s")
+    return c
+
+
 def _objective(cost: np.ndarray, selected: np.ndarray) -> float:
     return float(cost[selected].sum()) if selected.size else 0.0
 
@@ -236,7 +247,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     V = sp.csr_matrix(V)
-    cost = np.asarray(cost, dtype=float)
+    cost = _costs(V, cost)
     red = _reduce(V, cost, options.reduce_rounds)
     timings["reduce"] = time.perf_counter() - t0
     info: dict[str, Any] = {"reduced_rows": red.A.shape[0], "reduced_cols": red.A.shape[1],
@@ -308,7 +319,9 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     timings["total"] = time.perf_counter() - t0
     obj = _objective(cost, selected)
     unit = float(cost[0]) if cost.size else 1.0
-    if not repaired and np.allclose(cost, unit) and obj <= unit * math.ceil(lower_bound / unit - 1e-6):
+    if not repaired and obj <= lower_bound + 1e-9 * max(1.0, abs(obj)):
+        status = CoverStatus.OPTIMAL  # the bound is attained (e.g. every cost is 0)
+    elif not repaired and unit > 0 and np.allclose(cost, unit) and obj <= unit * math.ceil(lower_bound / unit - 1e-6):
         status = CoverStatus.OPTIMAL  # equal costs: the bound rounds up to whole configurations
     return Cover(selected, obj, lower_bound, status, CoverPlanner.CONV_SPP, tuple(trace), timings, info)
 
@@ -330,7 +343,7 @@ def exact_cover(V: sp.spmatrix, cost: np.ndarray, time_limit: float = 300.0, mip
 
     t0 = time.perf_counter()
     V = sp.csr_matrix(V)
-    cost = np.asarray(cost, dtype=float)
+    cost = _costs(V, cost)
     if (np.diff(V.indptr) == 0).any():
         _reduce(V, cost)  # raises, naming the cells
     res = solve_exact(V, cost, time_limit=time_limit, mip_gap=mip_gap, warm_start=warm_start, threads=threads)
@@ -348,11 +361,12 @@ def exact_cover(V: sp.spmatrix, cost: np.ndarray, time_limit: float = 300.0, mip
 
 def greedy_cover(V: sp.spmatrix, cost: np.ndarray) -> Cover:
     """Classic greedy set cover: repeatedly take the candidate with the most newly seen
-    cells per second of sensing (ties: lowest index).  Its lower bound is the LP-free
+    cells per second of sensing (lazy gains: ties go to the candidate re-evaluated
+    first, else to the lowest index).  Its lower bound is the LP-free
     bound ``objective / H(max |T_c|)`` (the greedy approximation guarantee)."""
     t0 = time.perf_counter()
     V = sp.csr_matrix(V)
-    cost = np.asarray(cost, dtype=float)
+    cost = _costs(V, cost)
     if (np.diff(V.indptr) == 0).any():
         _reduce(V, cost)  # raises with the cells named
     sel = _greedy_core(V.T.tocsr(), cost, np.zeros(V.shape[0], dtype=bool))
@@ -384,7 +398,11 @@ def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
     if bad:
         raise GasbenchError(f"conv-spp: unknown option(s) {sorted(bad)}; allowed: {sorted(fields)}")
     if "backend" in kw:
-        kw["backend"] = LPBackend(kw["backend"])
+        try:
+            kw["backend"] = LPBackend(kw["backend"])
+        except ValueError:
+            raise GasbenchError(f"conv-spp: unknown LP backend {kw['backend']!r}; allowed: "
+                                f"{', '.join(LPBackend)}") from None
     return conv_spp(V, cost, ConvSPPOptions(**kw))
 
 

@@ -172,7 +172,10 @@ def solve_exact(V: sp.spmatrix, cost: np.ndarray, time_limit: float = 300.0, mip
         return ExactResult(np.zeros(0, np.int64), 0.0, 0.0, True, "empty", info)
     q = integer_scale(cost)
     integral = q is not None
-    scale = q if q is not None else 1.0
+    # Work in units of q, else of the dearest candidate: the tolerances below (and
+    # HiGHS's) are absolute, so costs of order 1e-6 s would otherwise pass for ties.
+    top = float(cost.max()) if cost.size else 0.0
+    scale = q if q is not None else (top if top > 0 else 1.0)
     info["cost_unit"] = scale if integral else None
     c = cost / scale
 

@@ -7,6 +7,7 @@ Each LP class is built once for a problem and then solved repeatedly with new co
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -28,8 +29,8 @@ __all__ = [
 ]
 
 
-def highs(time_limit: float | None = None, threads: int = 1):
-    """A silent, single-threaded, seeded HiGHS instance (banner suppressed)."""
+def highs(time_limit: float | None = None, threads: int = 1) -> Any:
+    """A silent, seeded HiGHS instance (``highspy.Highs``; banner suppressed) [time limit in s]."""
     import highspy
 
     from gasbench.quiet import quiet_c_output
@@ -44,7 +45,8 @@ def highs(time_limit: float | None = None, threads: int = 1):
     return h
 
 
-def pass_cover_model(h, A: sp.csc_matrix, cost: np.ndarray, integer: bool) -> None:
+def pass_cover_model(h: Any, A: sp.csc_matrix, cost: np.ndarray, integer: bool) -> None:
+    """Load min cost·x s.t. A x >= 1, 0 <= x <= 1 (x integral if ``integer``) into HiGHS ``h``."""
     import highspy
 
     A = sp.csc_matrix(A)
@@ -66,11 +68,12 @@ def pass_cover_model(h, A: sp.csc_matrix, cost: np.ndarray, integer: bool) -> No
     h.passModel(lp)
 
 
-def status_name(h) -> str:
+def status_name(h: Any) -> str:
+    """HiGHS's model status of ``h`` as text (e.g. ``Optimal``)."""
     return h.modelStatusToString(h.getModelStatus())
 
 
-def run_lp(h) -> None:
+def run_lp(h: Any) -> None:
     """Solve the LP held by ``h``; anything but an optimum is an error naming HiGHS's status."""
     h.run()
     status = status_name(h)

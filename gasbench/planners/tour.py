@@ -97,14 +97,20 @@ def repetitive_nearest_neighbour(D: np.ndarray) -> list[int]:
     return _rotate_to_start(best)
 
 
-def improve_tour(D: np.ndarray, order: list[int], max_passes: int = 200) -> list[int]:
-    """Or-opt and asymmetric 2-opt to a local optimum (first improvement)."""
+def improve_tour(D: np.ndarray, order: list[int], max_passes: int | None = None) -> list[int]:
+    """Or-opt and asymmetric 2-opt to a local optimum (first improvement).
+
+    Every pass makes one strictly improving move, so the search ends; ``max_passes``
+    caps the passes (None: until no move improves, the local optimum).
+    """
     t = list(order)
     n = len(t)
     if n <= 3:
         return t
     eps = 1e-9
-    for _ in range(max_passes):
+    passes = 0
+    while max_passes is None or passes < max_passes:
+        passes += 1
         improved = False
         # Or-opt: move segment t[i:i+L] between t[j] and t[j+1] (positions in the cycle)
         for L in (1, 2, 3):

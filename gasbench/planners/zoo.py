@@ -10,6 +10,7 @@ compare`` and tests list the same options.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -41,11 +42,15 @@ def _online_planner(name: str, function: str) -> Callable[..., Cover]:
 
 
 def _exact_warm(problem: Problem, **opts: Any) -> Cover:
-    """The exact ILP, warm-started from conv-SPP (whose time is added to the cover's)."""
-    if "warm_start" not in opts:
-        cs = plan_cover(problem.cands.V, problem.cost, CoverPlanner.CONV_SPP)
-        opts["warm_start"] = cs.selected
-    return plan_cover(problem.cands.V, problem.cost, CoverPlanner.EXACT, **opts)
+    """The exact ILP, warm-started from conv-SPP (whose time is added to the cover's
+    ``total`` and reported as ``warm_start`` [s])."""
+    if "warm_start" in opts:
+        return plan_cover(problem.cands.V, problem.cost, CoverPlanner.EXACT, **opts)
+    cs = plan_cover(problem.cands.V, problem.cost, CoverPlanner.CONV_SPP)
+    cover = plan_cover(problem.cands.V, problem.cost, CoverPlanner.EXACT, warm_start=cs.selected, **opts)
+    warm = float(cs.timings["total"])
+    timings = {**cover.timings, "warm_start": warm, "total": float(cover.timings.get("total", 0.0)) + warm}
+    return dataclasses.replace(cover, timings=timings)
 
 
 PLANNERS: dict[str, Callable[..., Cover]] = {p.value: _cover_planner(p.value) for p in CoverPlanner}
