@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import threading
 import time
 import zlib
 from collections.abc import Sequence
@@ -297,23 +298,35 @@ def failed_row(scenario: Scenario, planner: str, seed: int, exc: BaseException, 
     return row
 
 
-_WORKER: dict[str, object] = {}
+_LOCAL = threading.local()
+
+
+def _worker_state() -> dict[str, object]:
+    """This thread's trial state: world, plan, candidates, placement cells.
+
+    Thread-local, because a Dask worker runs several tasks at once in one process;
+    a worker process of ``run_trials`` runs its trials in one thread.
+    """
+    if not hasattr(_LOCAL, "state"):
+        _LOCAL.state = {}
+    return _LOCAL.state
 
 
 def _worker_init(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands) -> None:
     world = world_of(scenario, grid)
     world.__enter__()
-    _WORKER.update(scenario=scenario, plan=plan, cands=cands, world=world,
-                   places=placement_cells(scenario, grid))
+    _worker_state().update(scenario=scenario, plan=plan, cands=cands, world=world,
+                           places=placement_cells(scenario, grid))
 
 
 def _worker_trial(seed: int, planner: str) -> tuple[dict[str, object], pd.DataFrame | None,
                                                    pd.DataFrame | None]:
     t0 = time.perf_counter()
-    sc = _WORKER["scenario"]
+    state = _worker_state()
+    sc = state["scenario"]
     try:
-        res = run_trial(sc, _WORKER["plan"], _WORKER["cands"], _WORKER["world"], seed, planner,
-                        places=_WORKER["places"])
+        res = run_trial(sc, state["plan"], state["cands"], state["world"], seed, planner,
+                        places=state["places"])
         return res.row, res.configurations, res.sources
     except Exception as exc:
         return failed_row(sc, planner, seed, exc, time.perf_counter() - t0), None, None
@@ -354,8 +367,9 @@ def run_trials(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands, seeds
             for s in seeds:
                 take(s, *_worker_trial(int(s), planner))
         finally:
-            _WORKER["world"].__exit__(None, None, None)
-            _WORKER.clear()
+            state = _worker_state()
+            state["world"].__exit__(None, None, None)
+            state.clear()
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed

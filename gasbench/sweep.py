@@ -370,8 +370,13 @@ def expand(spec: SweepSpec) -> list[Task]:
 
 # -- the worker side --------------------------------------------------------------------
 
-class TaskTimeoutError(Exception):
-    """A task ran past its ``timeout_s``."""
+class TaskTimeoutError(BaseException):
+    """A task ran past its ``timeout_s``.
+
+    A ``BaseException`` (like ``KeyboardInterrupt``), so that the per-trial and
+    per-stage ``except Exception`` handlers that record a failure and go on cannot
+    swallow it: the deadline ends the task, and the task is recorded as ``timeout``.
+    """
 
 
 @contextlib.contextmanager

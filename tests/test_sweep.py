@@ -200,6 +200,17 @@ def test_timeout_becomes_timeout_row():
     assert row["status"] == "timeout" and "timeout" in row["error"]
 
 
+def test_a_run_task_past_its_timeout_stops_and_is_a_timeout_row():
+    import dataclasses
+
+    spec = spec_from_dict({"name": "t", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+                           "trials": 300})
+    task = dataclasses.replace(expand(spec)[0], timeout_s=0.5)
+    row = run_task(task)
+    # the deadline is not swallowed by the per-trial error handling: no "trial failed"
+    assert row["status"] == "timeout" and "timeout of 0.5 s" in row["error"]
+
+
 def test_plan_task_metrics():
     row = run_task(expand(_spec(planners=["conv-spp"]))[0])
     m = row["metrics"]
@@ -313,6 +324,21 @@ def test_run_tasks_match_on_dask(tmp_path, dask_cluster):
         run_sweep(expand(spec), tmp_path / "dask", client.get_executor(pure=False))
     local, dask = _deterministic(tmp_path / "local"), _deterministic(tmp_path / "dask")
     assert local == dask and all(v[2] == "ok" and len(v[4]) == 2 for v in local.values())
+
+
+@pytest.mark.slow
+def test_run_tasks_on_a_multithreaded_dask_worker_match_local(tmp_path):
+    # one worker process running two tasks at once: each keeps its own world and plan
+    distributed = pytest.importorskip("distributed")
+    spec = spec_from_dict({"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+                           "grid": {"map.random.seed": [0, 1, 2, 3]}, "trials": 6})
+    run_sweep(expand(spec), tmp_path / "local", workers=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=40) as cluster, \
+            distributed.Client(cluster) as client:
+        run_sweep(expand(spec), tmp_path / "dask", client.get_executor(pure=False), max_inflight=4)
+    local, dask = _deterministic(tmp_path / "local"), _deterministic(tmp_path / "dask")
+    assert len(local) == 4 and local == dask and all(v[2] == "ok" for v in local.values())
 
 
 @pytest.mark.slow
