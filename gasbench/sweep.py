@@ -725,7 +725,9 @@ def run_sweep(
         workers: local worker processes when ``executor`` is None.
         max_inflight: tasks submitted but not finished (default ``2 * workers``, >= 2).
         max_attempts: a task whose worker died is resubmitted until this many attempts,
-            then recorded as an ``error`` row ("worker lost ...").
+            then recorded as an ``error`` row ("worker lost ...").  When a local pool
+            breaks with several tasks in flight, none of them is charged: they rerun one
+            at a time, so only the task that breaks a pool alone uses up its attempts.
         retry_failed: also rerun tasks recorded as error/timeout.
         max_tasks: stop after submitting this many new tasks.
         on_result: called in the driver after each row is committed.
@@ -774,7 +776,12 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
             ex = given if given is not None else factory()
         outcome = "done"
 
+        # Tasks lost together when a pool broke: any of them may have broken it, so none
+        # is charged an attempt; they rerun one at a time until each settles alone.
+        suspects: set[str] = set()
+
         def take(task: Task, row: dict[str, Any]) -> None:
+            suspects.discard(task.id)
             ledger.record(task, row, attempts[task.id] + 1, session)
             summary.done += 1
             setattr(summary, row["status"], getattr(summary, row["status"]) + 1)
@@ -782,7 +789,12 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
             if on_result is not None:
                 on_result(task, row)
 
-        def lost(task: Task, exc: BaseException) -> None:
+        def lost(task: Task, exc: BaseException, charge: bool = True) -> None:
+            if not charge:
+                suspects.add(task.id)
+                summary.retried += 1
+                todo.appendleft(task)
+                return
             attempts[task.id] += 1
             if attempts[task.id] < max_attempts:
                 summary.retried += 1
@@ -794,7 +806,8 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
         try:
             while todo or inflight:
                 broken = False
-                while todo and len(inflight) < window:
+                casualties: list[tuple[Task, BaseException]] = []
+                while todo and len(inflight) < (1 if suspects else window):
                     task = todo.popleft()
                     try:
                         assert ex is not None
@@ -811,7 +824,7 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
                             row = fut.result()
                         except cf.BrokenExecutor as exc:
                             broken = True
-                            lost(task, exc)
+                            casualties.append((task, exc))
                         except Exception as exc:  # KilledWorker, CancelledError, pickling, ...
                             lost(task, exc)
                         else:
@@ -822,8 +835,12 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
                         task = inflight.pop(fut)
                         try:
                             take(task, fut.result())
+                        except cf.BrokenExecutor as exc:
+                            casualties.append((task, exc))
                         except Exception as exc:
                             lost(task, exc)
+                    for task, exc in casualties:  # one casualty broke the pool itself
+                        lost(task, exc, charge=len(casualties) == 1)
                     if factory is None:
                         raise GasbenchError(f"the executor broke; {len(todo)} task(s) not run. "
                                             "Rerun the same command to resume.")

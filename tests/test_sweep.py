@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures as cf
 import os
 import signal
 import sqlite3
@@ -356,6 +357,35 @@ def test_killed_dask_worker_still_completes(tmp_path, dask_cluster):
 
 
 # -- lost workers and a killed driver ------------------------------------------------------
+
+def _crash_or_run(task):
+    """A worker that dies on the task named in GASBENCH_TEST_CRASH, as a segfault would."""
+    if task.id == os.environ.get("GASBENCH_TEST_CRASH"):
+        time.sleep(0.3)
+        os._exit(1)
+    time.sleep(1.0)  # the others are still in flight when it dies
+    return run_task(task)
+
+
+class _CrashingPool(cf.ProcessPoolExecutor):
+    def submit(self, fn, *args, **kwargs):
+        return super().submit(_crash_or_run, *args, **kwargs)
+
+
+def test_a_crashing_task_does_not_fail_the_tasks_in_flight_with_it(tmp_path, monkeypatch):
+    import multiprocessing as mp
+
+    tasks = expand(_spec(grid={"map.random.n": [6], "map.random.seed": {"start": 0, "stop": 3}}))
+    monkeypatch.setenv("GASBENCH_TEST_CRASH", tasks[0].id)
+    run_sweep(tasks, tmp_path / "c", lambda: _CrashingPool(max_workers=2, mp_context=mp.get_context("spawn")),
+              max_inflight=4)
+    with Ledger(tmp_path / "c" / LEDGER_NAME, readonly=True) as led:
+        rows = {r["task_id"]: r for r in led.rows()}
+    assert set(rows) == {t.id for t in tasks}
+    crashed = rows.pop(tasks[0].id)
+    assert crashed["status"] == "error" and "worker lost" in crashed["error"]
+    assert all(r["status"] == "ok" and r["attempts"] == 1 for r in rows.values())
+
 
 @pytest.mark.slow
 def test_killed_local_worker_is_replaced(tmp_path):
