@@ -219,10 +219,12 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
     return img.reshape(height, width), maxval
 
 
-def _read_image(path: Path) -> tuple[np.ndarray, float, np.ndarray | None]:
+def _read_image(path: Path, with_alpha: bool = False) -> tuple[np.ndarray, float, np.ndarray | None]:
     """Image as (pixel values (h, w), full scale, alpha in [0, 1] or None), top row first.
 
-    Colour channels are averaged, as map_server does.
+    Colour channels are averaged, as map_server does; with ``with_alpha`` the alpha
+    channel is averaged in too (map_server's trinary mode, ROS 1 and nav2 alike).
+    Palette images are read as their colours (as nav2's GraphicsMagick decodes them).
     """
     if not path.exists():
         raise GasbenchError(f"map image not found: {path}")
@@ -234,6 +236,8 @@ def _read_image(path: Path) -> tuple[np.ndarray, float, np.ndarray | None]:
 
         with Image.open(path) as im:
             im.load()
+            if im.mode in ("P", "PA"):  # palette indices are not grey levels
+                im = im.convert("RGBA" if im.mode == "PA" or "transparency" in im.info else "RGB")
             mode = im.mode
             arr = np.asarray(im)
     except Exception as exc:
@@ -249,8 +253,9 @@ def _read_image(path: Path) -> tuple[np.ndarray, float, np.ndarray | None]:
     if arr.ndim == 3:
         if arr.shape[2] in (2, 4):
             alpha = arr[..., -1] / scale
-            arr = arr[..., :-1]
-        arr = arr.mean(axis=2)  # map_server averages the colour channels
+            if not with_alpha:
+                arr = arr[..., :-1]
+        arr = arr.mean(axis=2)  # map_server averages the channels
     return arr, scale, alpha
 
 
@@ -265,9 +270,11 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
       unknown otherwise (strict comparisons, as map_server).
     * ``scale``: as trinary, and pixels with alpha < 1 are unknown; the intermediate
       probabilities map_server would keep count as unknown for planning.
-    * ``raw``: the pixel value *v* (0..255) is the occupancy value itself: 255 (-1) is
-      unknown, ``v > 100*occupied_thresh`` occupied, ``v < 100*free_thresh`` free, else
-      unknown.
+    * ``raw``: the pixel value *v* (0..255) is the occupancy value itself: above 100
+      (255 is -1) it is unknown, ``v > 100*occupied_thresh`` occupied,
+      ``v < 100*free_thresh`` free, else unknown.
+    * Images with an alpha channel: in trinary mode alpha is averaged in with the
+      colours, as map_server does; palette images are read as their colours.
 
     Args:
         yaml_path: the map's yaml file; ``image`` is relative to its folder.
@@ -314,10 +321,10 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
             f"{yaml_path}: need 0 <= free_thresh ({free_th}) <= occupied_thresh ({occ_th}) <= 1"
         )
     image_path = (yaml_path.parent / str(meta["image"])).resolve()
-    pixels, full, alpha = _read_image(image_path)
+    pixels, full, alpha = _read_image(image_path, with_alpha=mode == "trinary")
     if mode == "raw":
         value = np.rint(pixels * (255.0 / full))
-        unknown = value == 255
+        unknown = value > 100  # 255 (-1) and anything that is no percentage, as nav2
         occupied = (value > 100 * occ_th) & ~unknown
         free = (value < 100 * free_th) & ~unknown
     else:

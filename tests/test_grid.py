@@ -87,11 +87,37 @@ def test_threshold_comparisons_are_strict(tmp_path):
 
 
 def test_raw_mode_reads_values(tmp_path):
-    write_pgm(tmp_path / "m.pgm", np.array([[0, 100, 255, 50]]))
+    write_pgm(tmp_path / "m.pgm", np.array([[0, 100, 255, 50, 150]]))
     g = load_ros_map(write_yaml(tmp_path / "m.yaml", "m.pgm", mode="raw"))
-    assert g.free.tolist() == [[True, False, False, False]]
-    assert g.occupied.tolist() == [[False, True, False, False]]
-    assert g.unknown.tolist() == [[False, False, True, True]]
+    assert g.free.tolist() == [[True, False, False, False, False]]
+    assert g.occupied.tolist() == [[False, True, False, False, False]]
+    assert g.unknown.tolist() == [[False, False, True, True, True]]  # 150 is no percentage
+
+
+def test_trinary_png_averages_alpha_in_as_map_server(tmp_path):
+    from PIL import Image
+
+    # opaque grey 205: (3 * 205 + 255) / 4 = 217.5, occ = 0.147 < free_thresh 0.196: free
+    rgba = np.array([[[205, 205, 205, 255], [0, 0, 0, 255], [254, 254, 254, 255]]], dtype=np.uint8)
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "m.png")
+    g = load_ros_map(write_yaml(tmp_path / "m.yaml", "m.png", free_thresh=0.196))
+    assert g.free.tolist() == [[True, False, True]] and g.occupied.tolist() == [[False, True, False]]
+    Image.fromarray(rgba[..., :3].copy(), "RGB").save(tmp_path / "rgb.png")  # no alpha: 205 is unknown
+    g = load_ros_map(write_yaml(tmp_path / "rgb.yaml", "rgb.png", free_thresh=0.196))
+    assert g.unknown.tolist() == [[True, False, False]]
+
+
+def test_palette_png_reads_colours_not_indices(tmp_path):
+    from PIL import Image
+
+    im = Image.new("P", (3, 1))
+    im.putpalette([255, 255, 255, 0, 0, 0, 205, 205, 205] + [0] * (768 - 9))
+    im.putdata([0, 1, 2])  # white, black, grey by palette index
+    im.save(tmp_path / "m.png")
+    g = load_ros_map(write_yaml(tmp_path / "m.yaml", "m.png"))
+    assert g.free.tolist() == [[True, False, False]]
+    assert g.occupied.tolist() == [[False, True, False]]
+    assert g.unknown.tolist() == [[False, False, True]]
 
 
 def test_scale_mode_png_alpha_is_unknown(tmp_path):
