@@ -368,10 +368,13 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
             x = "map.random.n" if "map.random.n" in conds else next(
                 (k for k in conds if df[k].nunique() > 1 and _is_numeric(df[k].dropna().tolist())), None)
             if x is not None:
-                panel_keys = [k for k in conds if k != x]
+                # a one-at-a-time grid leaves x unset outside its block: plot x's block,
+                # panelled by the keys that are set there
+                sub = df[df[x].notna()]
+                panel_keys = [k for k in conds if k != x and sub[k].notna().any()]
                 for metric, fname in (("configurations", "fig7a_configurations.png"),
                                       ("time_cover_s", "fig7b_time.png")):
-                    fig = plot_fig7(df, x, panel_keys, metric)
+                    fig = plot_fig7(sub, x, panel_keys, metric)
                     fig.savefig(out / fname, dpi=dpi)
                     files.append(out / fname)
         else:

@@ -464,6 +464,21 @@ def test_spec_round_trips_through_the_ledger_form(tmp_path):
     assert spec.name == "s" and expand(spec)[0].scenario_dict["sensing"]["radius_m"] == 3.0
 
 
+def test_report_of_a_one_at_a_time_plan_sweep(tmp_path, capsys):
+    # two blocks: radius varies with the field of view unset, then the other way round
+    spec = spec_from_dict({"name": "oat", "kind": "plan", "scenarios": ["random-6"], "planners": ["greedy"],
+                           "grid": [{"sensing.radius_m": [3, 4]}, {"sensing.fov_deg": [90, 180]}]})
+    assert run_sweep(expand(spec), tmp_path, workers=1).ok == 4
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "fig7b_time.png").stat().st_size > 0
+    from gasbench.report import plot_fig7
+
+    results = pd.read_csv(tmp_path / "rep" / "results.csv")
+    block = results[results["sensing.radius_m"].notna()]
+    fig = plot_fig7(block, "sensing.radius_m", [], "time_cover_s")
+    assert [line.get_xdata().tolist() for line in fig.axes[0].lines] == [[3.0, 4.0]]
+
+
 def test_run_sweep_report_draws_detection_figures(tmp_path, capsys):
     spec = spec_from_dict({"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
                            "overrides": {"sensing.radius_m": 4.0},
