@@ -54,6 +54,7 @@ import collections
 import concurrent.futures as cf
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -250,8 +251,8 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
         seeds: tuple[Any, ...] = ()
     else:
         seeds = _values(where, "seeds", seeds_raw) if seeds_raw is not None else ()
-        if not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
-            raise GasbenchError(f"{where}: seeds must be whole numbers, got {list(seeds)}")
+        if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
+            raise GasbenchError(f"{where}: seeds must be whole numbers >= 0, got {list(seeds)}")
         if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int) or trials < 1):
             raise GasbenchError(f"{where}: trials = {trials!r} is not allowed; expected a whole number >= 1")
     name = data.get("name") or (Path(path).stem if path else "sweep")
@@ -305,14 +306,35 @@ class Task:
     timeout_s: float | None = None
 
 
+@functools.lru_cache(maxsize=256)
+def _file_digest(path: str) -> str:
+    """sha256 of a map file's bytes (a ROS map: its yaml and its image), "" if unreadable."""
+    h = hashlib.sha256()
+    try:
+        p = Path(path)
+        data = p.read_bytes()
+        h.update(data)
+        if p.suffix.lower() in (".yaml", ".yml"):
+            meta = yaml.safe_load(data)
+            if isinstance(meta, dict) and isinstance(meta.get("image"), str):
+                h.update((p.parent / meta["image"]).read_bytes())
+    except (OSError, yaml.YAMLError):
+        return ""  # the task reports the missing file when it runs
+    return h.hexdigest()[:16]
+
+
 def _identity(scenario_dict: dict[str, Any]) -> dict[str, Any]:
-    """The scenario as hashed: no file location, map files by name only."""
+    """The scenario as hashed: no file location; map files by name and content, so the
+    id is the same on every machine and two different maps of one name differ."""
     d = json.loads(json.dumps(scenario_dict))
-    d.pop("path", None)
+    where = d.pop("path", None)
     m = d.get("map") or {}
     for key in ("ros", "pipes"):
         if isinstance(m.get(key), str):
-            m[key] = Path(m[key]).name
+            f = Path(m[key])
+            if not f.is_absolute() and where:
+                f = Path(where).parent / f
+            m[key] = f"{f.name}#{_file_digest(str(f))}"
     return d
 
 
@@ -335,6 +357,26 @@ def _resolve_scenario(name: str, spec: SweepSpec):
     return load_scenario(name)
 
 
+_FILE_KEYS = ("map.ros", "map.pipes")
+
+
+def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[str, Any]:
+    """``values`` with relative map files (``map.ros``, ``map.pipes``) taken from the spec's
+    folder, as a user writing the spec means them; a missing file is an error naming it."""
+    out = dict(values)
+    for key in _FILE_KEYS:
+        v = out.get(key)
+        if not isinstance(v, str):
+            continue
+        f = Path(v)
+        if not f.is_absolute():
+            f = (Path(spec.path).parent if spec.path else Path.cwd()) / f
+        if not f.exists():
+            raise GasbenchError(f"{where}: {key} = {v!r}: file not found ({f})")
+        out[key] = str(f.resolve())
+    return out
+
+
 def expand(spec: SweepSpec) -> list[Task]:
     """All tasks of a spec, in a fixed order (scenario, grid block, grid product, planner,
     seed); duplicates (same id) kept once.  Every combination is validated against the
@@ -346,7 +388,8 @@ def expand(spec: SweepSpec) -> list[Task]:
     for sc_name in spec.scenarios:
         base = _resolve_scenario(sc_name, spec)
         if spec.overrides:
-            base = apply_overrides(base, dict(spec.overrides), where=f"{where}: overrides")
+            base = apply_overrides(base, _spec_files(spec.overrides, spec, f"{where}: overrides"),
+                                   where=f"{where}: overrides")
         seeds = spec.seeds or (base.trials.seed,)
         n_trials = (spec.trials or base.trials.count) if spec.kind == "run" else 0
         for block in spec.grid:
@@ -354,7 +397,8 @@ def expand(spec: SweepSpec) -> list[Task]:
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
                 label = ", ".join(f"{k}={v!r}" for k, v in params.items())
-                scenario = apply_overrides(base, params, where=f"{where}: grid ({label})") if params else base
+                given = _spec_files(params, spec, f"{where}: grid ({label})")
+                scenario = apply_overrides(base, given, where=f"{where}: grid ({label})") if params else base
                 sd = json.loads(json.dumps(scenario.to_dict()))
                 params = json.loads(json.dumps(params))
                 for planner in spec.block_planners(block):

@@ -201,6 +201,45 @@ def test_timeout_becomes_timeout_row():
     assert row["status"] == "timeout" and "timeout" in row["error"]
 
 
+def _site(folder: Path, ascii_map: str) -> Path:
+    """A scenario in ``folder`` whose ROS map is ``folder/map.yaml`` (same name everywhere)."""
+    from gasbench.grid import from_ascii, save_ros_map
+
+    folder.mkdir(parents=True)
+    save_ros_map(from_ascii(ascii_map), folder, name="map")
+    (folder / "scn.yaml").write_text("map: {ros: map.yaml}\nsensing: {radius_m: 3}\n")
+    return folder / "scn.yaml"
+
+
+def test_maps_of_one_name_but_different_content_are_different_tasks(tmp_path):
+    a = _site(tmp_path / "siteA", "....\n.#..\n....")
+    b = _site(tmp_path / "siteB", "....\n..#.\n....")
+    c = _site(tmp_path / "siteC", "....\n.#..\n....")  # the same map as A, elsewhere
+    spec = spec_from_dict({"name": "d", "kind": "plan", "scenarios": [str(a), str(b), str(c)],
+                           "planners": ["greedy"]}, path=str(tmp_path / "d.yaml"))
+    ids = [t.id for t in expand(spec)]
+    assert len(ids) == 2  # A and B differ; C is A's map again, so A's task
+
+
+def test_map_files_in_overrides_are_relative_to_the_spec(tmp_path):
+    _site(tmp_path / "siteA", "....\n.#..\n....")
+    spec_path = tmp_path / "ov.yaml"
+    spec_path.write_text("name: ov\nkind: plan\nscenarios: [random-6]\nplanners: [greedy]\n"
+                         "overrides: {map.random: null, map.ros: siteA/map.yaml}\n")
+    (task,) = expand(load_spec(spec_path))
+    assert task.scenario_dict["map"]["ros"] == str((tmp_path / "siteA" / "map.yaml").resolve())
+    assert run_task(task)["status"] == "ok"
+    spec_path.write_text(spec_path.read_text().replace("siteA/", "siteB/"))
+    with pytest.raises(GasbenchError, match=r"map.ros = 'siteB/map.yaml': file not found"):
+        expand(load_spec(spec_path))
+
+
+def test_negative_seeds_are_rejected_before_anything_runs():
+    with pytest.raises(GasbenchError, match=r"seeds must be whole numbers >= 0, got \[-1\]"):
+        spec_from_dict({"name": "n", "kind": "run", "scenarios": ["random-6"], "planners": ["greedy"],
+                        "seeds": [-1]})
+
+
 def test_a_run_task_past_its_timeout_stops_and_is_a_timeout_row():
     import dataclasses
 
