@@ -56,6 +56,14 @@ def test_make_by_scenario_name():
     env.close()
 
 
+def test_make_by_scenario_path():
+    from gasbench.scenario import SCENARIO_DIR
+
+    env = gym.make(ENV_ID, scenario=SCENARIO_DIR / "random.yaml")  # a pathlib.Path
+    assert env.unwrapped.problem.cands.n > 0
+    env.close()
+
+
 def _rollout(env, seed, n_steps=6):
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)

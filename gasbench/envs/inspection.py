@@ -8,6 +8,7 @@ candidates, pose graph, start pose) so that any policy — learned, online, next
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -112,15 +113,15 @@ class InspectionEnv(gym.Env[dict[str, np.ndarray], np.int64]):
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
 
-    def __init__(self, scenario: str | Scenario = "indoor", *, problem: Problem | None = None, sim: bool = False,
-                 render_mode: str | None = None) -> None:
+    def __init__(self, scenario: str | os.PathLike[str] | Scenario = "indoor", *, problem: Problem | None = None,
+                 sim: bool = False, render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise GasbenchError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                 f"got {render_mode!r}")
         if problem is None:
             if isinstance(scenario, Scenario):
                 sc = scenario
-            elif isinstance(scenario, str):
+            elif isinstance(scenario, (str, os.PathLike)):
                 sc = load_scenario(scenario)
             else:
                 raise GasbenchError(f"scenario must be a name, a path or a Scenario, got {type(scenario).__name__}")
