@@ -70,7 +70,7 @@ def bench_visibility(
     return pd.DataFrame(rows)
 
 
-def bench_sim(scenario: str = "indoor", trials: int = 5, sizes: Sequence[int] | None = None) -> pd.DataFrame:
+def bench_sim(scenario: str = "indoor", trials: int = 5) -> pd.DataFrame:
     """One simulated trial end to end, by stage: world build, motion, sweeps (ray casts
     at the scenario's pan step), beam integration, sensor; beams per second.
 
@@ -147,8 +147,7 @@ def bench_planning(
     return pd.DataFrame(rows)
 
 
-def bench_tours(scenarios: Sequence[str] = ("indoor", "outdoor"), time_limit: float = 120.0,
-                sizes: Sequence[int] | None = None) -> pd.DataFrame:
+def bench_tours(scenarios: Sequence[str] = ("indoor", "outdoor"), time_limit: float = 120.0) -> pd.DataFrame:
     """End-to-end ``plan`` times per stage and the tour gap of repetitive nearest
     neighbour and the improved tour against the exact tour, on the scenarios' plans."""
     from gasbench.pipeline import load_problem, plan_scenario
@@ -180,8 +179,8 @@ def bench_tours(scenarios: Sequence[str] = ("indoor", "outdoor"), time_limit: fl
 
 
 def bench_sweep(planners: Sequence[str] = ("greedy", "conv-spp"), maps: Sequence[int] = (40, 12),
-                sizes: Sequence[int] | None = None) -> pd.DataFrame:
-    """Sweep executors on a plan sweep of random 26 x 26 maps: tasks/s with 1 and 2 local
+                size: int = 26) -> pd.DataFrame:
+    """Sweep executors on a plan sweep of random ``size`` x ``size`` maps: tasks/s with 1 and 2 local
     worker processes, and with a 2-worker local Dask cluster (if ``distributed`` is
     installed).  ``overhead_ms`` = (wall x workers - Σ task time) / tasks; pool start-up
     is excluded from ``wall_s`` (the pools are warmed first) and reported apart."""
@@ -191,7 +190,7 @@ def bench_sweep(planners: Sequence[str] = ("greedy", "conv-spp"), maps: Sequence
 
     from gasbench.sweep import expand, local_executor, run_sweep, run_task, spec_from_dict
 
-    n = (sizes or (26,))[0]
+    n = int(size)
 
     def spec(planner: str, count: int):
         return spec_from_dict({"name": "bench", "kind": "plan", "scenarios": ["random"],
@@ -238,3 +237,5 @@ BENCHMARKS: dict[str, Callable[..., pd.DataFrame]] = {
     "sweep": bench_sweep,
     "visibility": bench_visibility, "sim": bench_sim, "planning": bench_planning, "tours": bench_tours,
 }
+#: The benchmarks that run on random maps of given sizes (``--sizes``).
+SIZED = ("visibility", "planning")

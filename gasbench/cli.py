@@ -420,9 +420,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 @_command("bench")
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from gasbench.bench import BENCHMARKS
+    from gasbench.bench import BENCHMARKS, SIZED
 
     kwargs = {}
+    if args.sizes and args.name not in SIZED:
+        raise GasbenchError(f"--sizes is for the benchmarks {', '.join(SIZED)}; '{args.name}' runs "
+                            f"{'one 26 x 26 map size' if args.name == 'sweep' else 'the paper scenarios'}")
     if args.sizes:
         try:
             kwargs["sizes"] = [int(v) for v in args.sizes.split(",")]

@@ -67,3 +67,16 @@ def test_set_overrides_any_scenario_key(tmp_path, capsys):
         assert main(["plan", "random-8", *bad, "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
         assert says in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_bench_sizes_only_where_they_apply(tmp_path, capsys):
+    csv = tmp_path / "vis.csv"
+    assert main(["bench", "visibility", "--sizes", "6", "--csv", str(csv)]) == 0
+    import pandas as pd
+
+    assert csv.exists() and len(pd.read_csv(csv)) >= 1
+    capsys.readouterr()
+    for name in ("sim", "tours", "sweep"):
+        assert main(["bench", name, "--sizes", "6", "--csv", str(tmp_path / f"{name}.csv")]) == 2
+        assert "--sizes is for the benchmarks visibility, planning" in capsys.readouterr().err
+        assert not (tmp_path / f"{name}.csv").exists()
