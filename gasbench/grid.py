@@ -302,14 +302,31 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     mode = str(meta.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise GasbenchError(f"{yaml_path}: mode '{mode}' not one of trinary, scale, raw")
-    try:
-        res = float(meta["resolution"])
-        origin = [float(v) for v in meta["origin"]]
-        negate = bool(int(meta.get("negate", 0)))
-        occ_th = float(meta.get("occupied_thresh", 0.65))
-        free_th = float(meta.get("free_thresh", 0.196))
-    except (TypeError, ValueError) as exc:
-        raise GasbenchError(f"{yaml_path}: bad numeric value ({exc})") from None
+    def finite(key: str, raw: object) -> float:
+        try:
+            v = float(raw)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise GasbenchError(f"{yaml_path}: {key} = {raw!r} is not a number") from None
+        if not math.isfinite(v):
+            raise GasbenchError(f"{yaml_path}: {key} = {raw!r} must be finite")
+        return v
+
+    def number(key: str, default: float | None = None) -> float:
+        return finite(key, meta.get(key, default))
+
+    res = number("resolution")
+    if res <= 0:
+        raise GasbenchError(f"{yaml_path}: resolution = {meta['resolution']!r} must be > 0 (metres per pixel)")
+    raw_origin = meta["origin"]
+    if not isinstance(raw_origin, (list, tuple)) or len(raw_origin) not in (2, 3):
+        raise GasbenchError(f"{yaml_path}: origin = {raw_origin!r}; expected [x, y, yaw] in metres and radians")
+    origin = [finite("origin", v) for v in raw_origin]
+    raw_negate = meta.get("negate", 0)
+    if raw_negate not in (0, 1, True, False):
+        raise GasbenchError(f"{yaml_path}: negate = {raw_negate!r}; expected 0 or 1")
+    negate = bool(raw_negate)
+    occ_th = number("occupied_thresh", 0.65)
+    free_th = number("free_thresh", 0.196)
     if not res > 0:
         raise GasbenchError(f"{yaml_path}: resolution must be > 0 m, got {res}")
     if len(origin) not in (2, 3):

@@ -404,8 +404,10 @@ def _validate(s: Scenario, where: str) -> None:
         if m.random.seed < 0:
             raise _fail(where, "map.random.seed", m.random.seed, "a whole number >= 0")
     se = s.sensing
-    if se.headings < 1:
-        raise _fail(where, "sensing.headings", se.headings, "a whole number >= 1")
+    if se.headings < 4 or se.headings % 4:
+        raise _fail(where, "sensing.headings", se.headings,
+                    "a multiple of 4 (4 or 8 in the paper): the robot drives forward along its heading, so "
+                    "it needs the four grid directions among the headings to reach every cell")
     _positive(where, "sensing.radius_m", se.radius_m)
     if not 0 < se.fov_deg <= 360:
         raise _fail(where, "sensing.fov_deg", se.fov_deg, "an angle in (0, 360] degrees")

@@ -79,6 +79,7 @@ def test_overrides_are_validated():
         ("map: {ascii: '..'}\nsensing: {fov_deg: 0}\n", r"fov_deg = 0.0 .*\(0, 360\]"),
         ("map: {ascii: '..'}\nsensing: {fov_deg: 400}\n", r"fov_deg = 400.0"),
         ("map: {ascii: '..'}\nsensing: {headings: 0}\n", r"sensing.headings = 0"),
+        ("map: {ascii: '..'}\nsensing: {headings: 6}\n", r"sensing.headings = 6 .*a multiple of 4"),
         ("map: {ascii: '..'}\nsensing: {headings: 2.5}\n", r"headings = 2.5 .*whole number"),
         ("map: {ascii: '..'}\nsensing: {radius_m: ten}\n", r"radius_m = 'ten' .*a number"),
         ("map: {}\n", r"exactly one of ros, ascii, random"),
