@@ -3,6 +3,8 @@
 Every error a user can cause is a :class:`GasbenchError` whose message names the file,
 key or value at fault and what is allowed.  The CLI prints the message as one line and
 exits non-zero; library users catch it (it is also a :class:`ValueError`).
+:func:`load_yaml` reads every YAML file the user writes (scenarios, sweep specs, map
+yaml), refusing a repeated key instead of keeping the last one silently.
 """
 
 from __future__ import annotations
@@ -10,6 +12,34 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Iterable
+from typing import Any
+
+import yaml
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A SafeLoader that refuses a key repeated within one mapping."""
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: the base class reports it
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (line {key_node.start_mark.line + 1})", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` that refuses duplicate keys (plain YAML keeps the last silently,
+    so a repeated ``sensing.radius_m`` would drop the first without a word).  Raises
+    ``yaml.YAMLError``; its first line names the key and the line."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader: no arbitrary objects
 
 
 class GasbenchError(ValueError):

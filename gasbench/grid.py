@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
-from gasbench.errors import GasbenchError
+from gasbench.errors import GasbenchError, load_yaml
 
 __all__ = [
     "OccupancyGrid",
@@ -284,9 +284,9 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     if not yaml_path.exists():
         raise GasbenchError(f"map file not found: {yaml_path}")
     try:
-        meta = yaml.safe_load(yaml_path.read_text())
+        meta = load_yaml(yaml_path.read_text())
     except yaml.YAMLError as exc:
-        raise GasbenchError(f"{yaml_path}: malformed YAML ({exc})") from None
+        raise GasbenchError(f"{yaml_path}: malformed YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(meta, dict):
         raise GasbenchError(f"{yaml_path}: expected a mapping with keys image, resolution, origin")
     allowed = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}

@@ -41,7 +41,7 @@ from typing import Any
 
 import yaml
 
-from gasbench.errors import GasbenchError, did_you_mean
+from gasbench.errors import GasbenchError, did_you_mean, load_yaml
 
 __all__ = [
     "SCENARIO_DIR",
@@ -280,7 +280,10 @@ class Scenario:
             return []
         if not path.exists():
             raise GasbenchError(f"{self.path}: map.pipes file not found: {path}")
-        data = yaml.safe_load(path.read_text()) or {}
+        try:
+            data = load_yaml(path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise GasbenchError(f"{path}: malformed YAML ({str(exc).splitlines()[0]})") from None
         pipes = data.get("pipes") if isinstance(data, dict) else None
         if not isinstance(pipes, list):
             raise GasbenchError(f"{path}: expected a key 'pipes' holding a list of polylines")
@@ -481,7 +484,7 @@ def _read_yaml(path: Path) -> dict:
     if not path.exists():
         raise GasbenchError(f"scenario file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml(path.read_text())
     except yaml.YAMLError as exc:
         raise GasbenchError(f"{path}: malformed YAML ({str(exc).splitlines()[0]})") from None
     if not isinstance(data, dict):

@@ -74,7 +74,7 @@ from typing import Any
 import yaml
 
 from gasbench import package_versions
-from gasbench.errors import GasbenchError, did_you_mean
+from gasbench.errors import GasbenchError, did_you_mean, load_yaml
 
 __all__ = [
     "KINDS",
@@ -272,7 +272,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     if not p.exists():
         raise GasbenchError(f"sweep spec not found: {p}")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = load_yaml(p.read_text())
     except yaml.YAMLError as exc:
         raise GasbenchError(f"{p}: malformed YAML ({str(exc).splitlines()[0]})") from None
     return spec_from_dict(data, where=str(p), path=str(p.resolve()))

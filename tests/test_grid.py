@@ -244,6 +244,7 @@ def test_real_maps_load_and_resample(shared_maps, name, shape, res, origin):
         ("image: bad.png\nresolution: 0.1\norigin: [0, 0, 0]\n", "does not decode"),
         ("image: bad.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n", "not a PGM"),
         ("image: m.pgm\nresolution: 0.1\norigin: 5\n", r"origin = 5; expected \[x, y, yaw\]"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nresolution: 1\n", r"duplicate key 'resolution' \(line 4\)"),
         ("image: m.pgm\nresolution: 0.1\norigin: [0, north, 0]\n", "origin = 'north' is not a number"),
         ("image: m.pgm\nresolution: .inf\norigin: [0, 0, 0]\n", "map.yaml: resolution = inf must be finite"),
         ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n", r"resolution = -1 must be > 0"),

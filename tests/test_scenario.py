@@ -93,6 +93,8 @@ def test_overrides_are_validated():
          r"sensing.radius_m = 40.0 .*at most sensor.max_range_m = 30.0"),
         ("map: {random: {n: 5, seed: -2}}\n", r"map.random.seed = -2 .*>= 0"),
         ("map: {ascii: '..'}\ntrials: {seed: -3}\n", r"trials.seed = -3 .*>= 0"),
+        ("map: {ascii: '..'}\nsensing:\n  radius_m: 3\n  radius_m: 5\n",
+         r"malformed YAML \(duplicate key 'radius_m' \(line 4\)\)"),
         ("[1, 2]\n", r"must be a mapping"),
         ("map: {ascii: '..'\n", r"malformed YAML"),
         ("map: {ros: nothere.yaml}\n", None),

@@ -234,6 +234,14 @@ def test_map_files_in_overrides_are_relative_to_the_spec(tmp_path):
         expand(load_spec(spec_path))
 
 
+def test_a_repeated_key_in_a_spec_is_an_error(tmp_path):
+    spec = tmp_path / "dup.yaml"
+    spec.write_text("name: d\nkind: plan\nscenarios: [random-6]\nplanners: [greedy]\n"
+                    "grid:\n  sensing.radius_m: [3, 4]\n  sensing.radius_m: [5]\n")
+    with pytest.raises(GasbenchError, match=r"dup.yaml: malformed YAML \(duplicate key 'sensing.radius_m' \(line 7\)"):
+        load_spec(spec)
+
+
 def test_negative_seeds_are_rejected_before_anything_runs():
     with pytest.raises(GasbenchError, match=r"seeds must be whole numbers >= 0, got \[-1\]"):
         spec_from_dict({"name": "n", "kind": "run", "scenarios": ["random-6"], "planners": ["greedy"],
