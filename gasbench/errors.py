@@ -18,11 +18,14 @@ import yaml
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """A SafeLoader that refuses a key repeated within one mapping."""
+    """A SafeLoader that refuses a key repeated within one mapping (a key given next to a
+    ``<<`` merge still overrides the merged one, as YAML specifies)."""
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
         seen: set[Any] = set()
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
             key = self.construct_object(key_node, deep=deep)
             try:
                 duplicate = key in seen

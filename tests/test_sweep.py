@@ -240,6 +240,11 @@ def test_a_repeated_key_in_a_spec_is_an_error(tmp_path):
                     "grid:\n  sensing.radius_m: [3, 4]\n  sensing.radius_m: [5]\n")
     with pytest.raises(GasbenchError, match=r"dup.yaml: malformed YAML \(duplicate key 'sensing.radius_m' \(line 7\)"):
         load_spec(spec)
+    # a key next to a merge overrides the merged one: that is no repetition
+    spec.write_text("name: d\nkind: plan\nscenarios: [random-6]\nplanners: [greedy]\n"
+                    "grid:\n  - &a {sensing.radius_m: [3, 4], sensing.fov_deg: [90]}\n"
+                    "  - {<<: *a, sensing.radius_m: [5]}\n")
+    assert sorted(t.params["sensing.radius_m"] for t in expand(load_spec(spec))) == [3, 4, 5]
 
 
 def test_negative_seeds_are_rejected_before_anything_runs():
