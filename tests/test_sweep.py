@@ -387,7 +387,7 @@ def test_run_tasks_on_a_multithreaded_dask_worker_match_local(tmp_path):
                            "grid": {"map.random.seed": [0, 1, 2, 3]}, "trials": 6})
     run_sweep(expand(spec), tmp_path / "local", workers=1)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=40) as cluster, \
+                                  dashboard_address=":0", silence_logs=40) as cluster, \
             distributed.Client(cluster) as client:
         run_sweep(expand(spec), tmp_path / "dask", client.get_executor(pure=False), max_inflight=4)
     local, dask = _deterministic(tmp_path / "local"), _deterministic(tmp_path / "dask")
