@@ -180,6 +180,14 @@ def test_bad_costs_are_named(cost, says):
             plan_cover(V, cost, planner)
 
 
+def test_unknown_planner_options_are_named():
+    V = sp.eye(2, format="csr")
+    with pytest.raises(GasbenchError, match=r"exact: unknown option\(s\) \['timelimit'\]; allowed: \['time_limit'"):
+        plan_cover(V, np.ones(2), "exact", timelimit=5)
+    with pytest.raises(GasbenchError, match=r"greedy: unknown option\(s\) \['time_limit'\]; allowed: \[\]"):
+        plan_cover(V, np.ones(2), "greedy", time_limit=5)
+
+
 def test_unknown_lp_backend_lists_the_allowed_ones():
     with pytest.raises(GasbenchError, match=r"unknown LP backend 'higs'; allowed: highs, "):
         plan_cover(sp.eye(2, format="csr"), np.ones(2), "conv-spp", backend="higs")

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import inspect
 import math
 import time
 from collections.abc import Callable
@@ -389,7 +390,13 @@ def plan_cover(V: sp.spmatrix, cost: np.ndarray, planner: str | CoverPlanner = C
         raise GasbenchError(
             f"unknown cover planner '{planner}'{did_you_mean(str(planner), names)}; allowed: {', '.join(names)}"
         ) from None
-    return COVER_PLANNERS[key](V, cost, **options)
+    fn = COVER_PLANNERS[key]
+    if key != CoverPlanner.CONV_SPP:  # conv-SPP checks its options itself
+        allowed = [n for n in inspect.signature(fn).parameters if n not in ("V", "cost")]
+        bad = sorted(set(options) - set(allowed))
+        if bad:
+            raise GasbenchError(f"{key.value}: unknown option(s) {bad}; allowed: {allowed}")
+    return fn(V, cost, **options)
 
 
 def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
