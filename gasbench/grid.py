@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
-from gasbench.errors import GasbenchError, load_yaml
+from gasbench.errors import GasbenchError, load_yaml, require_finite
 
 __all__ = [
     "OccupancyGrid",
@@ -302,17 +302,9 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     mode = str(meta.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise GasbenchError(f"{yaml_path}: mode '{mode}' not one of trinary, scale, raw")
-    def finite(key: str, raw: object) -> float:
-        try:
-            v = float(raw)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise GasbenchError(f"{yaml_path}: {key} = {raw!r} is not a number") from None
-        if not math.isfinite(v):
-            raise GasbenchError(f"{yaml_path}: {key} = {raw!r} must be finite")
-        return v
 
     def number(key: str, default: float | None = None) -> float:
-        return finite(key, meta.get(key, default))
+        return require_finite(f"{yaml_path}: {key}", meta.get(key, default))
 
     res = number("resolution")
     if res <= 0:
@@ -320,7 +312,7 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     raw_origin = meta["origin"]
     if not isinstance(raw_origin, (list, tuple)) or len(raw_origin) not in (2, 3):
         raise GasbenchError(f"{yaml_path}: origin = {raw_origin!r}; expected [x, y, yaw] in metres and radians")
-    origin = [finite("origin", v) for v in raw_origin]
+    origin = [require_finite(f"{yaml_path}: origin", v) for v in raw_origin]
     raw_negate = meta.get("negate", 0)
     if raw_negate not in (0, 1, True, False):
         raise GasbenchError(f"{yaml_path}: negate = {raw_negate!r}; expected 0 or 1")

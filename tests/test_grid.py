@@ -245,11 +245,11 @@ def test_real_maps_load_and_resample(shared_maps, name, shape, res, origin):
         ("image: bad.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n", "not a PGM"),
         ("image: m.pgm\nresolution: 0.1\norigin: 5\n", r"origin = 5; expected \[x, y, yaw\]"),
         ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nresolution: 1\n", r"duplicate key 'resolution' \(line 4\)"),
-        ("image: m.pgm\nresolution: 0.1\norigin: [0, north, 0]\n", "origin = 'north' is not a number"),
-        ("image: m.pgm\nresolution: .inf\norigin: [0, 0, 0]\n", "map.yaml: resolution = inf must be finite"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0, north, 0]\n", "origin must be a number, got 'north'"),
+        ("image: m.pgm\nresolution: .inf\norigin: [0, 0, 0]\n", "map.yaml: resolution must be finite, got inf"),
         ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n", r"resolution = -1 must be > 0"),
         ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: maybe\n", "negate = 'maybe'; expected 0 or 1"),
-        ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nfree_thresh: low\n", "free_thresh = 'low' is not"),
+        ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nfree_thresh: low\n", "free_thresh must be a number"),
     ],
 )
 def test_bad_map_files(tmp_path, content, match):
