@@ -313,10 +313,10 @@ def _worker_state() -> dict[str, object]:
 
 
 def _worker_init(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands) -> None:
+    places = placement_cells(scenario, grid)  # may raise: before the world is opened
     world = world_of(scenario, grid)
     world.__enter__()
-    _worker_state().update(scenario=scenario, plan=plan, cands=cands, world=world,
-                           places=placement_cells(scenario, grid))
+    _worker_state().update(scenario=scenario, plan=plan, cands=cands, world=world, places=places)
 
 
 def _worker_trial(seed: int, planner: str) -> tuple[dict[str, object], pd.DataFrame | None,

@@ -27,10 +27,11 @@ SOURCE = "#d62728"
 
 
 def new_axes(grid, width: float = 10.0) -> tuple[plt.Figure, plt.Axes]:
-    """A figure sized to the map's aspect ratio."""
+    """A figure sized to the map's aspect ratio [inches], at most three widths tall (a long
+    corridor is drawn narrower rather than as a metre-long figure)."""
     rows, cols = grid.shape
     aspect = rows / max(cols, 1)
-    fig, ax = plt.subplots(figsize=(width, max(2.5, width * aspect + 0.8)), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(width, min(max(2.5, width * aspect + 0.8), 3 * width)), constrained_layout=True)
     return fig, ax
 
 
@@ -107,7 +108,7 @@ def plot_execution(grid, execution, ax: plt.Axes | None = None, sources: np.ndar
     beams = execution.beams
     segs = np.stack([beams["origin"][:, :2], beams["end"][:, :2]], axis=1)
     reading = beams["reading"]
-    vmax = vmax or max(float(np.percentile(reading, 99.5)), 1.0)
+    vmax = vmax or (max(float(np.percentile(reading, 99.5)), 1.0) if reading.size else 1.0)
     lc = LineCollection(segs, array=reading, cmap="viridis", linewidths=0.5, alpha=0.7)
     lc.set_clim(0, vmax)
     ax.add_collection(lc)
@@ -177,6 +178,7 @@ def plot_summary(trials, configurations, threshold: float, sources=None) -> plt.
     fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 4.2), constrained_layout=True)
     a, b = axes[0], axes[1]
     ok = trials[trials["status"] == "ok"]
+    number = np.flatnonzero((trials["status"] == "ok").to_numpy()) + 1  # as in Table I
     x = np.arange(len(ok))
     w = 0.2
     for k, (key, color, label) in enumerate([("sources", "#7f7f7f", "sources"), ("detected", "#2ca02c", "detected"),
@@ -184,7 +186,7 @@ def plot_summary(trials, configurations, threshold: float, sources=None) -> plt.
                                              ("false_negatives", "#6a3d9a", "false negatives")]):
         a.bar(x + (k - 1.5) * w, ok[key].to_numpy(dtype=float), w, color=color, label=label)
     every = max(1, int(np.ceil(len(ok) / 20)))  # at most ~20 labels
-    a.set_xticks(x[::every], [str(i + 1) for i in range(0, len(ok), every)])
+    a.set_xticks(x[::every], [str(n) for n in number[::every]])
     a.set_xlabel("trial")
     a.set_ylabel("count")
     a.legend(fontsize=8, ncols=2)

@@ -180,7 +180,10 @@ def _label(key: str, value: Any) -> str:
 
 def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = False) -> None:
     ok = df[df["status"] == "ok"]
-    if metric == "configurations":
+    if ok.empty or metric not in ok:  # every task failed: an empty panel (its title says so)
+        ax.set_xlabel(_short(x))
+        return
+    if metric == "configurations" and "lower_bound_configurations" in ok:
         src = "conv-spp" if (ok["planner"] == "conv-spp").any() else "exact"
         lb = ok[ok["planner"] == src].groupby(x)["lower_bound_configurations"].mean()
         if len(lb):
@@ -222,7 +225,8 @@ def plot_fig7(df: pd.DataFrame, x: str, panel_keys: Sequence[str], metric: str =
         ax.set_ylabel("sensing configurations" if metric == "configurations" else "cover computation time [s]")
     for ax in axes[len(panels):]:
         ax.set_visible(False)
-    axes[0].legend(fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:  # nothing to label when every task failed
+        axes[0].legend(fontsize=8)
     n_maps = df.groupby([x, "planner", *panel_keys], dropna=False).size().max() if len(df) else 0
     fig.suptitle(("Fig. 7(a): number of sensing configurations" if metric == "configurations"
                   else "Fig. 7(b): computation time (mean, min–max band)") + f"\n{n_maps} map(s) per point",

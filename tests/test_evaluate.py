@@ -50,6 +50,42 @@ def test_execution_follows_the_plan(rooms):
         assert np.allclose(a.trajectory[hit[-1], 1:3], [step.x, step.y])
 
 
+def test_a_plan_runs_only_on_the_grid_it_was_made_on(rooms):
+    import dataclasses
+
+    s, res = rooms
+    grid = res.problem.grid
+    field = PlumeField([Source(3.5, 2.5, 0.5, 0.3)], Wind(0.3, 0.0), "B", sigma0=0.3)
+    moved = dataclasses.replace(grid, origin=(grid.origin[0] + 100.0, grid.origin[1]))
+    blocked = grid.occupied.copy()
+    free = np.argwhere(grid.free)
+    blocked[tuple(free[len(free) // 2])] = True  # one more obstacle: same shape and cell size
+    other = dataclasses.replace(grid, occupied=blocked)
+    for g in (moved, other):
+        with world_of(s, g) as world, pytest.raises(GasbenchError, match="plan was made on grid"):
+            execute(res.plan, world, field, sensor_of(s), np.random.default_rng(1), math.radians(2))
+
+
+def test_a_failing_set_up_closes_its_world(rooms, monkeypatch):
+    import pybullet
+
+    import gasbench.evaluate as ev
+
+    def connected() -> int:
+        return sum(pybullet.getConnectionInfo(physicsClientId=i)["isConnected"] for i in range(32))
+
+    def no_cells(*args):
+        raise GasbenchError("no cells")
+
+    s, res = rooms
+    monkeypatch.setattr(ev, "placement_cells", no_cells)
+    before = connected()
+    for _ in range(3):  # a sweep worker calls it again and again
+        with pytest.raises(GasbenchError, match="no cells"):
+            ev.run_trials(s, res.plan, res.problem.grid, res.problem.cands, [0])
+    assert connected() == before
+
+
 def test_source_in_sector_reads_positive_and_behind_a_wall_background(rooms):
     s, res = rooms
     grid = res.problem.grid
@@ -172,6 +208,40 @@ def test_failing_trials_become_rows_and_the_run_goes_on(rooms, monkeypatch):
     assert trials["status"].tolist() == ["ok", "error", "ok"]
     assert "simulated crash" in trials["error"].iloc[1]
     assert sorted(seen) == [0, 1, 2] and set(confs["seed"]) == {0, 2} and set(sources["seed"]) == {0, 2}
+
+
+def test_figures_of_odd_runs(rooms, monkeypatch):
+    import dataclasses
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import gasbench.evaluate as ev
+    from gasbench.grid import from_ascii
+    from gasbench.plots import new_axes, plot_execution, plot_summary
+
+    s, res = rooms
+    real = ev.run_trial
+
+    def flaky(scenario, plan, cands, world, seed, planner="", places=None):
+        if seed == 1:
+            raise RuntimeError("simulated crash")
+        return real(scenario, plan, cands, world, seed, planner, places)
+
+    monkeypatch.setattr(ev, "run_trial", flaky)
+    trials, confs, _ = ev.run_trials(s, res.plan, res.problem.grid, res.problem.cands, [0, 1, 2])
+    fig = plot_summary(trials, confs, 1000.0)
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["1", "3"]  # Table I's trial numbers
+    # a plan with no configuration executes and draws (no beams to colour)
+    empty = dataclasses.replace(res.plan, steps=())
+    field = PlumeField([Source(3.5, 2.5, 0.5, 0.3)], Wind(0.3, 0.0), "B", sigma0=0.3)
+    with world_of(s, res.problem.grid) as world:
+        ex = execute(empty, world, field, sensor_of(s), np.random.default_rng(1), math.radians(2))
+    assert len(ex.beams["reading"]) == 0
+    plot_execution(res.problem.grid, ex)
+    # a long corridor is drawn narrower, not as a metre-long figure
+    fig, _ = new_axes(from_ascii("\n".join(["."] * 120)))
+    assert fig.get_size_inches()[1] <= 3 * fig.get_size_inches()[0]
 
 
 def test_raster_rows_meet_the_floor_at_their_ranges(rooms):

@@ -323,6 +323,14 @@ def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatc
     assert np.allclose(sweep.end, sweep.origin + sweep.direction * sweep.length[:, None], atol=1e-6)
 
 
+def test_a_full_turn_sweep_casts_each_direction_once(world, robot):
+    robot.set_pose(2.0, 1.25, 0.0)
+    sweep = robot.sweep(center=0.0, fov=2 * math.pi, step=math.radians(1), max_range=4.0)
+    assert sweep.n_beams == 360
+    azimuth = np.round(np.degrees(np.arctan2(sweep.direction[:, 1], sweep.direction[:, 0]))) % 360
+    assert len(set(azimuth.tolist())) == 360
+
+
 def test_large_sweeps_are_split_into_batches(world, robot, monkeypatch):
     calls = []
     original = p.rayTestBatch

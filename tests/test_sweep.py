@@ -531,6 +531,16 @@ def test_report_of_a_one_at_a_time_plan_sweep(tmp_path, capsys):
     assert [line.get_xdata().tolist() for line in fig.axes[0].lines] == [[3.0, 4.0]]
 
 
+def test_report_of_a_plan_sweep_whose_every_task_failed(tmp_path, capsys):
+    spec = spec_from_dict({"name": "f", "kind": "plan", "scenarios": ["random"], "planners": ["greedy"],
+                           "overrides": {"sensing.radius_m": 4.0, "motion.start": [100.0, 100.0, 0.0]},
+                           "grid": {"map.random.n": [4, 8]}})
+    assert run_sweep(expand(spec), tmp_path, workers=1).error == 2
+    assert main(["report", str(tmp_path), "--out", str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "fig7a_configurations.png").stat().st_size > 0
+    assert "error" in capsys.readouterr().out
+
+
 def test_run_sweep_report_draws_detection_figures(tmp_path, capsys):
     spec = spec_from_dict({"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
                            "overrides": {"sensing.radius_m": 4.0},

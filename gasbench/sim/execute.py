@@ -122,6 +122,12 @@ def execute(plan: Plan, world: World, field: PlumeField, sensor: TDLAS, rng: np.
             f"plan was made on a {plan.grid['shape']} grid of {plan.grid['cell_size']} m cells, "
             f"the world has {list(grid.shape)} of {grid.cell_size} m"
         )
+    made_on = plan.grid.get("fingerprint")
+    if made_on is not None and made_on != grid.fingerprint():
+        raise GasbenchError(  # same size, but other obstacles or another origin
+            f"plan was made on grid {made_on}, the world's grid is {grid.fingerprint()} "
+            f"(origin {grid.origin} m); plan on the world's own map"
+        )
     robot = world.robot
     headings = 2 * math.pi * np.arange(plan.sensing["n_headings"]) / plan.sensing["n_headings"]
     clock = 0.0

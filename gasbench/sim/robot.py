@@ -566,6 +566,8 @@ class Robot:
             pans = np.linspace(center - 0.5 * fov, center + 0.5 * fov, k + 1) if k > 0 else np.array([center])
         else:
             pans = center - 0.5 * fov + step * np.arange(math.floor(ratio) + 1)
+        if pans.size > 1 and pans[-1] - pans[0] >= 2 * math.pi - 1e-9:
+            pans = pans[:-1]  # a full turn: the last beam would repeat the first
         if pans.size > MAX_BEAMS_PER_SWEEP:
             raise GasbenchError(
                 f"sweep of {fov} rad at {step} rad steps has {pans.size} beams; at most {MAX_BEAMS_PER_SWEEP}"
