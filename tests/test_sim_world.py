@@ -336,7 +336,7 @@ def test_large_sweeps_are_split_into_batches(world, robot, monkeypatch):
     original = p.rayTestBatch
     monkeypatch.setattr(p, "rayTestBatch", lambda *a, **k: calls.append(len(a[0])) or original(*a, **k))
     n = MAX_RAYS_PER_BATCH + 1
-    sweep = robot.sweep(center=0.0, fov=2 * math.pi, step=2 * math.pi / (n - 1), max_range=3.0)
+    sweep = robot.sweep(center=0.0, fov=math.pi, step=math.pi / (n - 1), max_range=3.0)
     assert sweep.n_beams == n
     assert calls == [MAX_RAYS_PER_BATCH, 1]
     assert max(calls) <= 16384
