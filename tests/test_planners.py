@@ -128,6 +128,7 @@ def test_bound_exact_convspp_greedy_order(n, r, fov, seed):
     assert ex.status == CoverStatus.OPTIMAL
     assert math.ceil(cs.lower_bound - 1e-6) <= ex.n_selected <= cs.n_selected <= gr.n_selected
     assert cs.n_selected - ex.n_selected <= 2  # the paper's claim
+    assert gr.lower_bound <= ex.objective  # greedy's bound is a bound
     assert cs.trace and cs.trace[0]["lp_objective"] == pytest.approx(cs.lower_bound)
     assert [t["k"] for t in cs.trace] == list(range(1, len(cs.trace) + 1))
 
@@ -157,6 +158,25 @@ def test_cell_seen_by_nobody_is_named():
     for planner in ("conv-spp", "exact", "greedy"):
         with pytest.raises(InfeasibleError, match=r"1 free cell\(s\) seen by no candidate"):
             plan_cover(V, np.ones(2), planner)
+
+
+def test_greedy_ranks_by_cells_per_second():
+    # candidate 0 sees all three cells but costs 10 s; 1 and 2 see two and one for 1 s
+    V = sp.csr_matrix(np.array([[1, 1, 0], [1, 1, 0], [1, 0, 1]], dtype=bool))
+    assert greedy_cover(V, np.array([10.0, 1.0, 1.0])).selected.tolist() == [1, 2]
+    assert greedy_cover(V, np.array([1.0, 1.0, 1.0])).selected.tolist() == [0]
+
+
+def test_covers_all_says_no_for_a_partial_selection():
+    c, _ = problem(8, 4, 90, seed=0)
+    assert not c.covers_all(np.array([0])) and c.uncovered(np.array([0])).size > 0
+    assert c.covers_all(np.arange(c.n)) and c.uncovered(np.arange(c.n)).size == 0
+
+
+def test_conv_spp_repairs_a_support_that_misses_cells():
+    c, cost = problem(12, 6, 90, seed=3)
+    cs = conv_spp(c.V, cost, ConvSPPOptions(tau=0.999, fix_threshold=None))  # a support of near-ones only
+    assert cs.status == CoverStatus.REPAIRED and c.covers_all(cs.selected)
 
 
 def test_zero_sensing_time_is_an_optimal_zero_cost_plan():
@@ -199,11 +219,11 @@ def test_unknown_planner_name():
 
 
 def test_exact_time_limit_reports_incumbent_and_bound():
-    c, cost = problem(40, 15, 180, seed=0)
-    ex = exact_cover(c.V, cost, time_limit=0.5)
+    c, cost = problem(26, 15, 90, seed=3)  # not proven in 3 s: LP bound 18, incumbent 22
+    ex = exact_cover(c.V, cost, time_limit=3.0)
     assert c.covers_all(ex.selected)
-    assert ex.status in (CoverStatus.TIME_LIMIT, CoverStatus.OPTIMAL)
-    assert ex.lower_bound <= ex.objective
+    assert ex.status == CoverStatus.TIME_LIMIT
+    assert 14 <= ex.lower_bound < ex.objective
 
 
 # -- pose graph and tours --------------------------------------------------------------
@@ -276,6 +296,33 @@ def test_improve_tour_ends_at_a_local_optimum():
     once = improve_tour(D, list(range(60)))  # a poor start needs hundreds of moves
     assert tour_cost(D, improve_tour(D, once)) == pytest.approx(tour_cost(D, once), abs=1e-9)
     assert tour_cost(D, improve_tour(D, list(range(60)), max_passes=5)) > tour_cost(D, once)
+    # no reversal of a stretch (2-opt) and no move of a 1-3 node segment (Or-opt) helps
+    D = random_D(40, 1)
+    t = improve_tour(D, list(range(40)))
+    best = tour_cost(D, t)
+    assert t[0] == 0 and sorted(t) == list(range(40))
+    for i in range(1, 40):
+        for j in range(i + 1, 40):
+            assert tour_cost(D, t[:i] + t[i:j + 1][::-1] + t[j + 1:]) >= best - 1e-9
+    for length in (1, 2, 3):
+        for i in range(1, 40 - length + 1):
+            seg, rest = t[i:i + length], t[:i] + t[i + length:]
+            for j in range(1, len(rest) + 1):
+                assert tour_cost(D, rest[:j] + seg + rest[j:]) >= best - 1e-9
+
+
+def test_repetitive_nearest_neighbour_tries_every_start():
+    D = random_D(9, 0)
+
+    def nearest_neighbour_from(s):
+        order, left = [s], set(range(9)) - {s}
+        while left:
+            order.append(min(left, key=lambda j: (D[order[-1], j], j)))
+            left.remove(order[-1])
+        return tour_cost(D, order)  # a cycle: its cost does not depend on where it starts
+
+    t = repetitive_nearest_neighbour(D)
+    assert t[0] == 0 and tour_cost(D, t) == pytest.approx(min(nearest_neighbour_from(s) for s in range(9)))
 
 
 def test_pose_graph_rejects_non_finite_times():
@@ -301,6 +348,10 @@ def test_conv_spp_claims_optimality_in_whole_configurations():
     for t in (1.0, 30.0):
         cs = conv_spp(c.V, np.full(c.n, t))
         assert cs.n_selected == 1 and cs.status == CoverStatus.OPTIMAL
+    # the rounding rule proper: the bound (7.19 configurations) is not attained, 8 are optimal
+    c, _ = problem(8, 4, 90, seed=1)
+    cs = conv_spp(c.V, np.full(c.n, 30.0))
+    assert cs.status == CoverStatus.OPTIMAL and cs.lower_bound < cs.objective == 240.0
     c, _ = problem(12, 6, 90, seed=3)
     cs = conv_spp(c.V, np.full(c.n, 30.0))
     ex = exact_cover(c.V, np.full(c.n, 30.0))

@@ -46,6 +46,15 @@ def test_table1_indoor(indoor_run, capsys):
     table = (indoor_run / "table1.md").read_text()
     for row in ("Gas Sources", "False Positive", "False Negative", "Total", "Detection rate"):
         assert row in table
+    # seed 0 is deterministic: the figures README quotes, and the table says them
+    totals = tuple(int(trials[k].sum()) for k in ("detected", "false_positives", "false_negatives"))
+    assert totals == (39, 30, 1)
+    assert "| Detected | 4 | 4 | 4 | 4 | 3 | 4 | 4 | 4 | 4 | 4 | 39 |" in table
+    assert "Detection rate: 39/40 sources (97.5%)" in table
+    # every trial draws its own leaks, wind and stability from the scenario's ranges
+    src = pd.read_csv(indoor_run / "sources.csv")
+    assert src["rate_g_s"].between(0.1, 0.5).all() and src["rate_g_s"].nunique() == 40
+    assert trials["wind_direction_deg"].nunique() == 10 and set(trials["stability"]) == {"A", "B"}
     for name in ("run.json", "plan.json", "grid.yaml", "grid.pgm", "summary.png", "trial_01.png", "trial_10.png"):
         assert (indoor_run / name).exists(), name
     # per leak: the plan covers every one, and any leak it misses is below the sensor's
