@@ -123,3 +123,19 @@ def test_malformed_plan_file_names_the_file(indoor, tmp_path):
         f.write_text(json.dumps(data))
         with pytest.raises(GasbenchError, match=rf"{name}: not a valid gasbench plan"):
             Plan.load(f)
+
+
+def test_plan_cli_tour_and_time_limit_flags(tmp_path, capsys):
+    travel = {}
+    for method in ("rnn", "improved", "exact"):
+        out = tmp_path / method
+        assert main(["plan", "random-10-s3", "--tour", method, "--time-limit", "30", "--out", str(out)]) == 0
+        d = json.loads((out / "plan.json").read_text())
+        assert d["tour_method"] == method
+        travel[method] = d["totals"]["travel_time_s"]
+    assert travel["exact"] <= travel["improved"] + 1e-9 <= travel["rnn"] + 2e-9
+    capsys.readouterr()
+    # a map exact does not prove in 1 s: the plan is its incumbent, and says so
+    assert main(["plan", "random-26-s3", "--planner", "exact", "--time-limit", "1", "--set", "sensing.fov_deg=90",
+                 "--out", str(tmp_path / "tl")]) == 0
+    assert "[exact, time_limit]" in capsys.readouterr().out

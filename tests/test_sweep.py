@@ -175,6 +175,28 @@ def test_task_ids_are_stable_content_hashes():
     d = expand(_spec(time_limit_s=10))
     assert not {t.id for t in d} & set(a.values())
     assert all(len(t.id) == 16 for t in d)
+    # the tour and the trial count are part of what a task computes, so of its id
+    assert not {t.id for t in expand(_spec(tour="rnn"))} & set(a.values())
+    run = {"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"], "seeds": [0]}
+    assert expand(spec_from_dict({**run, "trials": 3}))[0].id != expand(spec_from_dict({**run, "trials": 4}))[0].id
+
+
+def test_run_task_metrics_are_sums_over_its_trials():
+    spec = spec_from_dict({"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+                           "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 3})
+    row = run_task(expand(spec)[0])
+    m, trials = row["metrics"], row["trials"]
+    assert row["status"] == "ok" and len(trials) == 3
+    for key in ("sources", "detected", "false_positives", "false_negatives"):
+        assert m[key] == sum(t[key] for t in trials), key
+    assert m["detection_rate"] == pytest.approx(m["detected"] / m["sources"])
+
+
+def test_max_tasks_and_cli_time_limit(tmp_path):
+    s = run_sweep(expand(_spec()), tmp_path, workers=1, max_tasks=1)
+    assert s.done == 1 and len(_deterministic(tmp_path)) == 1
+    args = argparse.Namespace(spec=str(SMOKE), resume=None, out=None, time_limit=5.0, timeout=None, grid=None)
+    assert {t.time_limit_s for t in expand(_spec_for_args(args)[0])} == {5.0}
 
 
 def test_run_spec_seeds_and_trials():
