@@ -308,6 +308,11 @@ def test_trial_margins_agree_with_the_readings(rooms):
             t = run_trial(s, res.plan, res.problem.cands, world, seed=seed)
             per = t.execution.beams["integral_by_source"]
             np.testing.assert_allclose(per.sum(axis=1), t.execution.beams["integral"], rtol=1e-12)
+            # reading = integral + background + N(0, noise^2) (clipped at 0, never reached here)
+            beams = t.execution.beams
+            noise = beams["reading"] - beams["integral"] - sensor.background_ppm_m
+            assert abs(noise.mean()) < 4 * sensor.noise_std_ppm_m / math.sqrt(noise.size)
+            assert noise.std() == pytest.approx(sensor.noise_std_ppm_m, rel=0.15)
             cov = coverage_of_sources(res.problem.cands, res.problem.grid, res.plan, t.setup.sources)
             reads = t.configurations["max_reading"].to_numpy()
             for j, row in t.sources.iterrows():

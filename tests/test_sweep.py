@@ -275,6 +275,20 @@ def test_negative_seeds_are_rejected_before_anything_runs():
                         "seeds": [-1]})
 
 
+def test_timeout_off_the_main_thread_is_checked_when_the_task_returns():
+    # Dask runs tasks in worker threads, where no alarm can interrupt them
+    import dataclasses
+    import threading
+
+    task = dataclasses.replace(expand(_spec(grid={"map.random.n": [8]}))[0], timeout_s=1e-4)
+    rows = []
+    worker = threading.Thread(target=lambda: rows.append(run_task(task)))
+    worker.start()
+    worker.join()
+    assert rows[0]["status"] == "timeout" and "checked after it returned" in rows[0]["error"]
+    assert rows[0]["metrics"]  # the work it did is kept
+
+
 def test_a_run_task_past_its_timeout_stops_and_is_a_timeout_row():
     import dataclasses
 
@@ -561,6 +575,23 @@ def test_report_of_a_plan_sweep_whose_every_task_failed(tmp_path, capsys):
     assert main(["report", str(tmp_path), "--out", str(tmp_path / "rep")]) == 0
     assert (tmp_path / "rep" / "fig7a_configurations.png").stat().st_size > 0
     assert "error" in capsys.readouterr().out
+
+
+def test_cli_retry_failed_and_report_without_figures(tmp_path, capsys):
+    spec = tmp_path / "f.yaml"
+    spec.write_text("name: f\nkind: plan\nscenarios: [random]\nplanners: [greedy]\n"
+                    "overrides: {sensing.radius_m: 4.0, motion.start: [100.0, 100.0, 0.0]}\n"
+                    "grid: {map.random.n: [4, 8]}\n")
+    out = tmp_path / "o"
+    main(["sweep", str(spec), "--out", str(out), "--workers", "1"])
+    capsys.readouterr()
+    main(["sweep", "--resume", str(out)])
+    assert "0 task(s) run" in capsys.readouterr().out  # failures are kept, not rerun
+    main(["sweep", "--resume", str(out), "--retry-failed"])
+    assert "2 task(s) run" in capsys.readouterr().out
+    assert main(["report", str(out), "--out", str(tmp_path / "rep"), "--no-figures"]) == 0
+    written = {f.name for f in (tmp_path / "rep").iterdir()}
+    assert "results.csv" in written and not any(name.endswith(".png") for name in written)
 
 
 def test_run_sweep_report_draws_detection_figures(tmp_path, capsys):
