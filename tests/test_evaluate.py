@@ -190,10 +190,10 @@ def test_run_with_no_placement_cells_fails_clearly(tmp_path, capsys):
     assert "placement 'near_walls' finds no cell" in err and len(err.strip().splitlines()) == 1
 
 
-def test_failing_trials_become_rows_and_the_run_goes_on(rooms, monkeypatch):
+def _crash_on_seed_1(monkeypatch) -> None:
+    """Make trial seed 1 of every run raise, as a crashing trial would."""
     import gasbench.evaluate as ev
 
-    s, res = rooms
     real = ev.run_trial
 
     def flaky(scenario, plan, cands, world, seed, planner="", places=None):
@@ -202,6 +202,13 @@ def test_failing_trials_become_rows_and_the_run_goes_on(rooms, monkeypatch):
         return real(scenario, plan, cands, world, seed, planner, places)
 
     monkeypatch.setattr(ev, "run_trial", flaky)
+
+
+def test_failing_trials_become_rows_and_the_run_goes_on(rooms, monkeypatch):
+    import gasbench.evaluate as ev
+
+    s, res = rooms
+    _crash_on_seed_1(monkeypatch)
     seen = []
     trials, confs, sources = ev.run_trials(s, res.plan, res.problem.grid, res.problem.cands, [0, 1, 2],
                                   on_trial=lambda row, conf: seen.append(row["seed"]))
@@ -221,14 +228,7 @@ def test_figures_of_odd_runs(rooms, monkeypatch):
     from gasbench.plots import new_axes, plot_execution, plot_summary
 
     s, res = rooms
-    real = ev.run_trial
-
-    def flaky(scenario, plan, cands, world, seed, planner="", places=None):
-        if seed == 1:
-            raise RuntimeError("simulated crash")
-        return real(scenario, plan, cands, world, seed, planner, places)
-
-    monkeypatch.setattr(ev, "run_trial", flaky)
+    _crash_on_seed_1(monkeypatch)
     trials, confs, _ = ev.run_trials(s, res.plan, res.problem.grid, res.problem.cands, [0, 1, 2])
     fig = plot_summary(trials, confs, 1000.0)
     assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["1", "3"]  # Table I's trial numbers
