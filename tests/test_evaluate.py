@@ -244,6 +244,44 @@ def test_figures_of_odd_runs(rooms, monkeypatch):
     assert fig.get_size_inches()[1] <= 3 * fig.get_size_inches()[0]
 
 
+def test_trial_and_plan_figures_draw_what_happened(rooms):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.collections import PatchCollection, PathCollection
+
+    from gasbench.plots import plot_plan, plot_trial
+
+    s, res = rooms
+    plan = res.plan
+    with world_of(s, res.problem.grid) as world:
+        t = run_trial(s, plan, res.problem.cands, world, seed=0)
+    conf = t.configurations
+    src = np.array([[q.x, q.y] for q in t.setup.sources])
+    ax = plot_trial(res.problem.grid, plan, conf, src).axes[0]
+    by_colour = {}
+    for pc in (c for c in ax.collections if isinstance(c, PatchCollection)):
+        dashed = pc.get_facecolor().size == 0 or pc.get_facecolor()[0][3] == 0
+        by_colour["fn" if dashed else matplotlib.colors.to_hex(pc.get_facecolor()[0], keep_alpha=False)] = \
+            len(pc.get_paths())
+    true_pos = int((conf["positive"] & ~conf["false_positive"]).sum())
+    assert by_colour.get("#2ca02c", 0) == true_pos
+    assert by_colour.get("#ff7f0e", 0) == int(conf["false_positive"].sum())
+    assert by_colour.get("fn", 0) == int(conf["false_negative"].sum())
+    dots = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert np.allclose(dots[-1].get_offsets(), src)  # the leaks, where they are
+    # the plan figure: one sector per configuration, centred on its pose, facing its heading
+    ax = plot_plan(res.problem.grid, plan).axes[0]
+    (sectors,) = [c for c in ax.collections if isinstance(c, PatchCollection)]
+    assert len(sectors.get_paths()) == len(plan.steps)
+    for path, step in zip(sectors.get_paths(), plan.steps, strict=True):
+        v = path.vertices
+        reach = np.hypot(v[:, 0] - step.x, v[:, 1] - step.y).max()  # Bezier control points bulge a little
+        assert plan.sensing["radius_m"] <= reach <= 1.05 * plan.sensing["radius_m"]
+        centroid = v.mean(axis=0) - (step.x, step.y)
+        assert math.cos(math.atan2(centroid[1], centroid[0]) - step.yaw) > 0.9  # the sector faces the heading
+
+
 def test_raster_rows_meet_the_floor_at_their_ranges(rooms):
     s, res = rooms
     with world_of(s, res.problem.grid) as world:
