@@ -161,16 +161,18 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
         say(f"{name}: {len(ok)}/{len(tr)} trials, {n_det}/{n_src} sources detected")
         rows.append(row)
     table = pd.DataFrame(rows, columns=COMPARE_COLUMNS)
+    # counts stay whole numbers (a failed planner's missing ones are <NA>, not float NaN)
+    counts = ["configurations", "trials", "sources", "detected", "false_positives", "false_negatives"]
+    table[counts] = table[counts].astype("Int64")
     all_trials = pd.concat(trial_frames, ignore_index=True) if trial_frames else pd.DataFrame()
     return Comparison(scenario.name, seeds, table, all_trials, plans)
 
 
 def _fmt(value: Any, spec: str) -> str:
-    """``value`` formatted by ``spec``, "–" for a missing one.  Counts ("d") are taken as
-    whole numbers, since a failed planner's NaN turns their columns to floats."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+    """``value`` formatted by ``spec``, "–" for a missing one (None, NaN or <NA>)."""
+    if value is None or pd.isna(value):
         return "–"
-    return format(int(value), spec) if spec == "d" else format(value, spec)
+    return format(value, spec)
 
 
 def comparison_markdown(table: pd.DataFrame) -> str:
