@@ -42,10 +42,34 @@ so the plume starts with a spread ``sigma0`` [m] at the leak, in one of two ways
 
 Limits of the model
 -------------------
-* Obstacles are ignored by the plume itself: walls neither deflect nor channel the gas.
-  With ``occlusion=`` a grid, the concentration from a source is set to zero in cells
-  the source cannot see (a crude indoor correction, see :class:`PlumeField`); the mass
-  that would have gone there is not redistributed.
+* Obstacles do not deflect or channel the gas.  With ``occlusion=`` a grid, the
+  concentration from a source is zero in cells the source cannot see (see
+  :class:`PlumeField`).  What happens at the wall a leak sits on is chosen with
+  ``reflect_walls`` (below); the gas that reaches any other wall is lost.
+* The wind is uniform: it does not turn along walls or around machines.
+
+Walls that reflect (``reflect_walls=True``, with ``occlusion``)
+---------------------------------------------------------------
+A leak on a pipe along a wall is a fraction of a metre from the wall face, and in half
+of all wind directions its plume blows into that face at once.  Zeroing the gas behind
+the face, as occlusion alone does, deletes it: a leak 0.25 m from a wall with
+``sigma0`` = 0.3 m loses a fifth of its gas at the leak and nearly half a few metres
+downwind even in a wind along the wall, and in a wind into the wall most of it within
+a metre.  A wall does not absorb methane, so each
+face the leak's cell shares with an occupied cell is a reflecting plane, by the method
+of images that already gives the ground reflection in ``z``::
+
+    C(p) = C_plume(p) + sum over images  C_plume(M(p))     for p on the free side
+
+``M`` mirrors a point across the face (across both faces for a leak in an inner
+corner, which has three images).  ``C_plume(M(p))`` is the real plume's gas beyond the
+face, folded back onto the free side, so every gram the leak releases stays in the
+air the robot can see: exact zero-flux walls for a wind along the wall, and a specular
+bounce of the plume for a wind into it (a real wind would turn along the wall; the
+uniform wind of this model cannot).  Image terms count only on the free side of every
+face of the leak and in cells the leak sees.  Only the leak's own faces reflect: gas
+that meets a wall further away is still lost, and where a leak's cell has walls on both
+sides along one axis (a one-cell slot) only the nearer face reflects.
 * The plume is steady and time-averaged; there is no puff intermittency.  Meander is
   modelled only in the time-averaged sense of AERMOD (below).
 * At calm the model breaks down (``C ~ 1/u``); ``min_wind_speed`` bounds ``u`` below.
@@ -86,6 +110,7 @@ quadrature adapted to the plume; see its docstring for the rule and its error bo
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -101,6 +126,7 @@ __all__ = [
     "STABILITY_CLASSES",
     "PlumeField",
     "Source",
+    "WallFace",
     "Wind",
     "sigma_y_z",
     "sum_over_sources",
@@ -351,6 +377,9 @@ class PlumeField:
             each leak's mass goes into AERMOD's random (radially even) plume, and both
             states dilute with ``u_eff = sqrt(u^2 + 2 sigma_v^2)``.  0 (the default)
             keeps the coherent Gaussian plume alone; AERMOD's floor is 0.2 m/s.
+        reflect_walls: the faces between each leak's cell and its occupied
+            4-neighbours reflect its gas (image sources, module docstring) instead of
+            absorbing it; needs ``occlusion``.  :attr:`wall_faces` lists them.
     """
 
     def __init__(
@@ -363,6 +392,7 @@ class PlumeField:
         occlusion: OccupancyGrid | None = None,
         virtual_source: bool = False,
         sigma_v: float = 0.0,
+        reflect_walls: bool = False,
     ) -> None:
         self.sources: tuple[Source, ...] = tuple(sources)
         for i, s in enumerate(self.sources):
@@ -402,6 +432,19 @@ class PlumeField:
         self._lit: tuple[np.ndarray, ...] | None = None
         if occlusion is not None:
             self._lit = tuple(_lit_cells(occlusion, s.x, s.y) for s in self.sources)
+        self.reflect_walls = bool(reflect_walls)
+        if self.reflect_walls and occlusion is None:
+            raise GasbenchError("reflect_walls needs an occlusion grid (the walls to reflect from)")
+        #: per source, the wall faces that reflect its gas (empty without ``reflect_walls``)
+        self.wall_faces: tuple[tuple[WallFace, ...], ...] = tuple(
+            _wall_faces(occlusion, s.x, s.y) if self.reflect_walls and occlusion is not None else ()
+            for s in self.sources
+        )
+        # Per source, its images: every non-empty subset of its faces, mirrored across each.
+        self._images: tuple[tuple[tuple[WallFace, ...], ...], ...] = tuple(
+            tuple(c for k in range(1, len(f) + 1) for c in itertools.combinations(f, k))
+            for f in self.wall_faces
+        )
 
     # -- plume kernel -----------------------------------------------------------------
     def _sigmas(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -468,14 +511,25 @@ class PlumeField:
             for k, s in enumerate(self.sources):
                 if s.rate == 0:
                     continue
-                dxs, dys = p[:, 0] - s.x, p[:, 1] - s.y
-                c = (1.0 - fr) * self._unit_plume(dxs * ux + dys * uy, -dxs * uy + dys * ux, p[:, 2], s.z)
-                if fr > 0:
-                    c = c + fr * self._unit_random(np.hypot(dxs, dys), p[:, 2], s.z)
+                c = self._unit_concentration(s, p, ux, uy, fr)
+                if self._images[k]:
+                    free_side = np.ones(len(p), dtype=bool)
+                    for f in self.wall_faces[k]:
+                        free_side &= f.side * (p[:, f.axis] - f.at) >= 0.0
+                    for image in self._images[k]:
+                        c = c + np.where(free_side, self._unit_concentration(s, _mirror(p, image), ux, uy, fr), 0.0)
                 if grid is not None and lit is not None:
                     c = np.where(on & lit[k][row, col], c, 0.0)
                 out[i0 : i0 + chunk] += (s.rate / self.u_eff * PPM_PER_G_M3) * c
         return out
+
+    def _unit_concentration(self, s: Source, p: np.ndarray, ux: float, uy: float, fr: float) -> np.ndarray:
+        """``C u_eff / Q`` [1/m²] of source ``s`` alone at points ``p`` ((n, 3) [m]), unoccluded."""
+        dxs, dys = p[:, 0] - s.x, p[:, 1] - s.y
+        c = (1.0 - fr) * self._unit_plume(dxs * ux + dys * uy, -dxs * uy + dys * ux, p[:, 2], s.z)
+        if fr > 0:
+            c = c + fr * self._unit_random(np.hypot(dxs, dys), p[:, 2], s.z)
+        return c
 
     # -- beam integrals -----------------------------------------------------------------
     def beam_integral(self, origins: np.ndarray, ends: np.ndarray, atol: float = 1e-3) -> np.ndarray:
@@ -557,12 +611,24 @@ class PlumeField:
                 beam, t0, t1 = np.arange(n), np.zeros(n), length
             else:
                 beam, t0, t1 = _lit_runs(pieces, self._lit[k])
-            if fr < 1.0:
-                c = (1.0 - fr) * scale
-                out[:, k] += c * self._integrate(s, o, d, beam, t0, t1, n, atol / c)
-            if fr > 0.0:
-                c = fr * scale
-                out[:, k] += c * self._integrate_random(s, o, d, beam, t0, t1, n, atol / c)
+            # The real plume along the beam, then each image's: the real plume along the
+            # mirrored beam, over the pieces of the beam on the free side of the faces.
+            terms = [(o, d, beam, t0, t1)]
+            if self._images[k]:
+                lo, hi = t0, t1
+                for f in self.wall_faces[k]:
+                    lo, hi = _interval_where(lo, hi, f.side * (o[beam, f.axis] - f.at), f.side * d[beam, f.axis],
+                                             0.0, np.inf)
+                keep = hi > lo
+                for image in self._images[k]:
+                    terms.append((_mirror(o, image), _mirror(d, image, direction=True), beam[keep], lo[keep], hi[keep]))
+            for o_, d_, beam_, t0_, t1_ in terms:
+                if fr < 1.0:
+                    c = (1.0 - fr) * scale
+                    out[:, k] += c * self._integrate(s, o_, d_, beam_, t0_, t1_, n, atol / c)
+                if fr > 0.0:
+                    c = fr * scale
+                    out[:, k] += c * self._integrate_random(s, o_, d_, beam_, t0_, t1_, n, atol / c)
         return out
 
     def _integrate_random(
@@ -776,6 +842,50 @@ def _crossing_marks(
         any_b = blocked[r1, left] | blocked[r1, right] | blocked[r2, left] | blocked[r2, right]
     hit |= np.bincount(seg, weights=any_b, minlength=m) > 0
     return hit
+
+
+@dataclasses.dataclass(frozen=True)
+class WallFace:
+    """An axis-aligned wall face that reflects a leak's gas.
+
+    Attributes:
+        axis: 0 for a face in the plane ``x = at``, 1 for ``y = at``.
+        at: the plane's coordinate [m], world frame.
+        side: +1 if the free side is at larger ``x`` (``y``), -1 if at smaller.
+    """
+
+    axis: int
+    at: float
+    side: int
+
+
+def _wall_faces(grid: OccupancyGrid, sx: float, sy: float) -> tuple[WallFace, ...]:
+    """The faces between the cell of the point (sx, sy) [m] and its occupied 4-neighbours,
+    at most one per axis (the nearer one when both neighbours along an axis are walls)."""
+    r, c = (int(v) for v in grid.world_to_cell(sx, sy))
+    rows, cols = grid.shape
+    s = grid.cell_size
+    faces = []
+    for axis, pos, idx, size, origin in ((0, sx, c, cols, grid.origin[0]), (1, sy, r, rows, grid.origin[1])):
+        best = None
+        for step, side in ((-1, 1), (1, -1)):
+            j = idx + step
+            if not 0 <= j < size or not (grid.occupied[r, j] if axis == 0 else grid.occupied[j, c]):
+                continue
+            at = origin + (idx + (step > 0)) * s  # the shared edge of the two cells
+            if best is None or abs(pos - at) < abs(pos - best.at):
+                best = WallFace(axis, float(at), side)
+        if best is not None:
+            faces.append(best)
+    return tuple(faces)
+
+
+def _mirror(a: np.ndarray, faces: tuple[WallFace, ...], direction: bool = False) -> np.ndarray:
+    """Points (or, with ``direction``, direction vectors) ``(n, 3)`` mirrored across ``faces``."""
+    m = a.copy()
+    for f in faces:
+        m[:, f.axis] = -m[:, f.axis] if direction else 2.0 * f.at - m[:, f.axis]
+    return m
 
 
 def _lit_cells(grid: OccupancyGrid, sx: float, sy: float) -> np.ndarray:

@@ -315,6 +315,22 @@ def test_meander_reaches_the_trial_field():
     assert field.random_fraction == pytest.approx(0.08 / (u**2 + 0.08))
 
 
+def test_indoor_leaks_reflect_off_their_walls_and_outdoor_has_none():
+    from gasbench.evaluate import draw_trial, field_of, trial_rng
+
+    sc = load_scenario("indoor")
+    grid = sc.load_grid()
+    for seed in range(3):
+        setup = draw_trial(sc, grid, seed, trial_rng(sc, seed))
+        field = field_of(sc, grid, setup)
+        assert field.reflect_walls and all(field.wall_faces)  # every pipe leak sits on a wall
+        off = apply_overrides(sc, {"gas.reflect_walls": False})
+        assert field_of(off, grid, draw_trial(off, grid, seed, trial_rng(off, seed))).wall_faces == ((),) * 4
+    out = load_scenario("outdoor")
+    grid = out.load_grid()
+    assert not field_of(out, grid, draw_trial(out, grid, 0, trial_rng(out, 0))).reflect_walls  # no line of sight
+
+
 def test_source_outcomes_take_the_best_covering_beam():
     from gasbench.evaluate import source_outcomes
     from gasbench.gas import Source

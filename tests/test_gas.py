@@ -17,6 +17,7 @@ from gasbench.gas import (
     STABILITY_CLASSES,
     PlumeField,
     Source,
+    WallFace,
     Wind,
     sigma_y_z,
 )
@@ -630,3 +631,126 @@ def test_occluded_meander_beams_match_sampled_concentration() -> None:
     np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
     # the random plume reaches beams upwind of the leak, except those behind the wall
     assert (open_air.beam_integral(o, e) - got > 10).sum() >= 3
+
+
+# -- reflecting walls ---------------------------------------------------------------------
+
+def corridor_grid() -> OccupancyGrid:
+    """40 x 60 cells of 0.5 m with a wall along the bottom row (its face at y = 0.5 m)."""
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[0, :] = True
+    return OccupancyGrid(occ, np.zeros_like(occ), 0.5)
+
+
+def free_side_flux(field: PlumeField, x: float, y_wall: float, z_top: float = 12.0, n_z: int = 200) -> float:
+    """``∫∫ C dy dz`` [ppm·m²] over the crosswind plane at ``x`` [m] (wind along +x), on
+    the free side ``y > y_wall``: beams along y at Gauss–Legendre heights."""
+    gz, gw = np.polynomial.legendre.leggauss(8)
+    edges = np.linspace(0.0, z_top, n_z + 1)
+    z = (edges[:-1, None] + (gz + 1) / 2 * np.diff(edges)[:, None]).ravel()
+    w = (gw / 2 * np.diff(edges)[:, None]).ravel()
+    o = np.c_[np.full_like(z, x), np.full_like(z, y_wall), z]
+    e = np.c_[np.full_like(z, x), np.full_like(z, 19.9), z]
+    return float(field.beam_integral(o, e, atol=1e-9) @ w)
+
+
+@pytest.mark.parametrize("virtual", [False, True])
+def test_reflecting_wall_keeps_every_gram_in_a_wind_along_it(virtual: bool) -> None:
+    # A leak 0.25 m from a long wall, wind along the wall: the image plume is the exact
+    # zero-flux solution, so the flux through any crosswind plane is Q / u; the absorbing
+    # wall loses the part of the plume beyond the face (a fifth at the leak, more later).
+    grid, src, wind = corridor_grid(), Source(2.0, 0.75, 0.5, 0.2), Wind(0.4, 0.0)
+    kw = dict(stability="A", sigma0=0.3, occlusion=grid, virtual_source=virtual)
+    reflect = PlumeField([src], wind, reflect_walls=True, **kw)
+    absorb = PlumeField([src], wind, **kw)
+    assert reflect.wall_faces == ((WallFace(axis=1, at=0.5, side=1),),)
+    q_over_u = src.rate / wind.speed * PPM_PER_G_M3
+    for x in (2.3, 4.0, 10.0):
+        assert free_side_flux(reflect, x, 0.5) == pytest.approx(q_over_u, rel=2e-4)
+        assert free_side_flux(absorb, x, 0.5) < 0.8 * q_over_u
+
+
+def test_reflected_gas_is_the_plume_plus_its_mirror_image() -> None:
+    # Wind into the wall at 45°: on the free side, C = C_plume(p) + C_plume(mirror(p)).
+    grid, src, wind = corridor_grid(), Source(10.0, 0.75, 0.5, 0.2), Wind(0.3, -math.pi / 4)
+    reflect = PlumeField([src], wind, "B", sigma0=0.3, occlusion=grid, reflect_walls=True)
+    open_air = PlumeField([src], wind, "B", sigma0=0.3)
+    rng = np.random.default_rng(5)
+    p = np.c_[rng.uniform(0.0, 30.0, 500), rng.uniform(0.5, 20.0, 500), rng.uniform(0.0, 2.0, 500)]
+    mirrored = p * [1, -1, 1] + [0, 1.0, 0]
+    np.testing.assert_allclose(reflect.concentration(p), open_air.concentration(p) + open_air.concentration(mirrored),
+                               rtol=1e-12)
+    # the gas blown into the wall comes back instead of vanishing into it
+    absorb = PlumeField([src], wind, "B", sigma0=0.3, occlusion=grid)
+    assert reflect.concentration(p).sum() > 5 * absorb.concentration(p).sum()
+    assert reflect.concentration(np.array([[10.0, 0.25, 0.5], [10.0, -3.0, 0.5]])).max() == 0.0  # wall, off grid
+
+
+CORNER_MAP = """
+#...................
+#...................
+#...................
+#...................
+#...................
+#....#..............
+#....#..............
+#...................
+#...................
+####################
+"""
+
+
+@pytest.mark.parametrize("sigma_v", [0.0, 0.3])
+def test_corner_leak_has_three_images_and_beams_match_sampled_concentration(sigma_v: float) -> None:
+    grid = from_ascii(CORNER_MAP, cell_size=0.5)  # row 0 of the text is the top (largest y)
+    src = Source(0.75, 0.75, 0.3, 0.1)  # the inner corner: walls west (x = 0.5) and south (y = 0.5)
+    wind = Wind(0.3, -2.5)  # into the corner
+    field = PlumeField([src], wind, "A", sigma0=0.3, occlusion=grid, virtual_source=True, reflect_walls=True,
+                       sigma_v=sigma_v)
+    assert set(field.wall_faces[0]) == {WallFace(0, 0.5, 1), WallFace(1, 0.5, 1)}
+    _, _, got, ref = beams_across_the_wall(field, seed=13)
+    np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
+
+
+def test_corner_leak_keeps_its_gas_in_the_corner() -> None:
+    # Walls west and south of a 10 m x 10 m room: the quadrant's copies under the three
+    # mirrors tile the 20 m x 20 m square, so the room holds (at any height) what the
+    # open-air plume spreads over the square; the absorbing corner keeps a sliver.
+    occ = np.zeros((21, 21), dtype=bool)
+    occ[0, :] = occ[:, 0] = True
+    grid = OccupancyGrid(occ, np.zeros_like(occ), 0.5)
+    src, wind = Source(0.75, 0.75, 0.3, 0.1), Wind(0.3, -2.5)
+    kw = dict(stability="A", sigma0=0.3, virtual_source=True)
+    reflect = PlumeField([src], wind, occlusion=grid, reflect_walls=True, **kw)
+    assert len(reflect.wall_faces[0]) == 2
+    c = (np.arange(200) + 0.5) * 0.05
+    xx, yy = np.meshgrid(0.5 + c, 0.5 + c)
+    room = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
+    xx, yy = np.meshgrid(np.r_[0.5 - c[::-1], 0.5 + c], np.r_[0.5 - c[::-1], 0.5 + c])
+    square = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
+    in_room = reflect.concentration(room).sum()
+    assert in_room == pytest.approx(PlumeField([src], wind, **kw).concentration(square).sum(), rel=1e-9)
+    assert PlumeField([src], wind, occlusion=grid, **kw).concentration(room).sum() < 0.2 * in_room
+
+
+def test_wall_faces_pick_the_leaks_own_walls() -> None:
+    grid = from_ascii(
+        """
+        ......
+        .#.#..
+        ......
+        """,
+        cell_size=1.0,
+    )
+    wind = Wind(0.5, 1.0)
+    slot = PlumeField([Source(2.3, 1.5, 0.2, 0.1)], wind, occlusion=grid, reflect_walls=True)
+    assert slot.wall_faces == ((WallFace(0, 2.0, 1),),)  # walls both sides: the nearer face
+    alone = Source(5.5, 0.5, 0.2, 0.1)  # no occupied 4-neighbour: no image, the same field
+    reflect = PlumeField([alone], wind, occlusion=grid, reflect_walls=True)
+    absorb = PlumeField([alone], wind, occlusion=grid)
+    assert reflect.wall_faces == ((),)
+    o = np.array([[0.1, 0.1, 0.2], [5.9, 0.2, 0.3]])
+    e = np.array([[5.9, 2.9, 0.2], [0.2, 2.8, 0.1]])
+    np.testing.assert_array_equal(reflect.beam_integral(o, e), absorb.beam_integral(o, e))
+    with pytest.raises(GasbenchError, match="reflect_walls needs an occlusion grid"):
+        PlumeField([alone], wind, reflect_walls=True)

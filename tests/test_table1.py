@@ -52,9 +52,10 @@ def test_table1_indoor(indoor_run, capsys):
         assert row in table
     # seed 0 is deterministic: the figures README quotes, and the table says them
     totals = tuple(int(trials[k].sum()) for k in ("detected", "false_positives", "false_negatives"))
-    assert totals == (34, 21, 6)
-    assert "| Detected | 3 | 4 | 4 | 4 | 2 | 4 | 4 | 4 | 2 | 3 | 34 |" in table
-    assert "Detection rate: 34/40 sources (85.0%)" in table
+    assert totals == (39, 39, 1)
+    assert "| Detected | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 3 | 4 | 39 |" in table
+    assert "| False Positive | 2 | 4 | 1 | 4 | 4 | 7 | 4 | 6 | 3 | 4 | 39 |" in table
+    assert "Detection rate: 39/40 sources (97.5%)" in table
     # every trial draws its own leaks, wind and stability from the scenario's ranges
     src = pd.read_csv(indoor_run / "sources.csv")
     assert src["rate_g_s"].between(0.1, 0.5).all() and src["rate_g_s"].nunique() == 40
