@@ -4,8 +4,10 @@ Usage: ``python experiments/misses_by_wind.py RUN_DIR [--reach M]``, with RUN_DI
 folder written by ``gasbench run`` (it reads ``run.json``, ``trials.csv`` and
 ``sources.csv``).  A leak's plume "meets a wall" when a point 0.5, 1.0, ... up to
 ``--reach`` metres (default 1.5) straight downwind of it lies in a cell that is not free.
-The plume model stops gas at walls instead of turning it along them (see
-``gasbench/gas.py``), so these are the leaks whose reading that simplification lowers.
+Those are the leaks whose reading depends most on what the plume model does at walls:
+with ``gas.reflect_walls: false`` the gas that reaches the wall is lost; with the
+shipped ``true`` the leak's own wall reflects it (see ``gasbench/gas.py``).  Compare two
+runs that differ only in that key.
 """
 
 from __future__ import annotations
