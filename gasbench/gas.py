@@ -42,37 +42,51 @@ so the plume starts with a spread ``sigma0`` [m] at the leak, in one of two ways
 
 Limits of the model
 -------------------
-* Obstacles do not deflect or channel the gas.  With ``occlusion=`` a grid, the
-  concentration from a source is zero in cells the source cannot see (see
-  :class:`PlumeField`).  What happens at the wall a leak sits on is chosen with
-  ``reflect_walls`` (below); the gas that reaches any other wall is lost.
-* The wind is uniform: it does not turn along walls or around machines.
-
-Walls that reflect (``reflect_walls=True``, with ``occlusion``)
----------------------------------------------------------------
-A leak on a pipe along a wall is a fraction of a metre from the wall face, and in half
-of all wind directions its plume blows into that face at once.  Zeroing the gas behind
-the face, as occlusion alone does, deletes it: a leak 0.25 m from a wall with
-``sigma0`` = 0.3 m loses a fifth of its gas at the leak and nearly half a few metres
-downwind even in a wind along the wall, and in a wind into the wall most of it within
-a metre.  A wall does not absorb methane, so each
-face the leak's cell shares with an occupied cell is a reflecting plane, by the method
-of images that already gives the ground reflection in ``z``::
-
-    C(p) = C_plume(p) + sum over images  C_plume(M(p))     for p on the free side
-
-``M`` mirrors a point across the face (across both faces for a leak in an inner
-corner, which has three images).  ``C_plume(M(p))`` is the real plume's gas beyond the
-face, folded back onto the free side, so every gram the leak releases stays in the
-air the robot can see: exact zero-flux walls for a wind along the wall, and a specular
-bounce of the plume for a wind into it (a real wind would turn along the wall; the
-uniform wind of this model cannot).  Image terms count only on the free side of every
-face of the leak and in cells the leak sees.  Only the leak's own faces reflect: gas
-that meets a wall further away is still lost, and where a leak's cell has walls on both
-sides along one axis (a one-cell slot) only the nearer face reflects.
+* Obstacles do not deflect or channel the gas, except the wall a leak sits on (below).
+  With ``occlusion=`` a grid, the concentration from a source is zero in cells the
+  source cannot see (see :class:`PlumeField`); gas that reaches any other wall is lost.
+* The wind is uniform; only at the leak's own wall does the plume turn (below).
 * The plume is steady and time-averaged; there is no puff intermittency.  Meander is
   modelled only in the time-averaged sense of AERMOD (below).
 * At calm the model breaks down (``C ~ 1/u``); ``min_wind_speed`` bounds ``u`` below.
+
+The leak's own wall (``reflect_walls=True``, with ``occlusion``)
+----------------------------------------------------------------
+A leak on a pipe along a wall is a fraction of a metre from the wall face, and in half
+of all wind directions its plume blows into that face at once.  Zeroing the gas behind
+the face, as occlusion alone does, deletes it: a leak 0.25 m from a wall with
+``sigma0`` = 0.3 m loses a fifth of its gas at the leak and a third to two fifths 3 m
+downwind even in a wind along the wall, and in a wind into the wall at more than ~20°
+most of it within a metre.  A wall neither absorbs methane nor lets air through, so the
+faces the leak's cell shares with occupied cells (at most one per axis) shape its plume
+in two ways.
+
+*Wall flow.*  Air cannot blow through the face, so a wind into it turns along it.  The
+plume then follows the wall, split as a jet striking a plate splits (momentum
+conservation along the wall, speed unchanged: the inclined-plate result of elementary
+fluid mechanics): for a wind at angle ``theta`` to the wall, shares
+``(1 + cos theta) / 2`` in the direction of the wind's along-wall component and
+``(1 - cos theta) / 2`` against it, each a plume at speed ``u`` along the wall.  A
+share that runs into the other wall of an inner corner turns out along that wall; a
+wind into both walls of a corner leaves along each with half the gas.  A wind along
+the wall or away from it is unchanged, and the split is continuous in the wind
+direction.  (The wind further away stays uniform, so the turned plume does not turn
+back downwind after the wall ends.)
+
+*Reflection.*  Each face is a reflecting plane, by the method of images that already
+gives the ground reflection in ``z``::
+
+    C(p) = C_plume(p) + sum over images  C_plume(M(p))     for p on the free side
+
+``M`` mirrors a point across the face (an inner corner has three images).
+``C_plume(M(p))`` is the plume's gas beyond the face folded back onto the free side;
+with the plume along or away from the wall, that is the exact zero-flux wall for a wall
+that outlasts the plume.  An image term counts only in cells the leak sees, on the
+free side of all its faces, and where the mirror cell holds none of the leak's own gas
+(it is dark, a wall or off the grid), so past the end of a wall or across a doorway no
+gas is counted twice.  Where a leak's cell has walls on both sides along one axis (a
+one-cell slot), only the nearer face acts, and at equal distance the one the wind
+blows towards.
 
 Plume meander at low wind (optional, ``sigma_v > 0``)
 -----------------------------------------------------
@@ -377,9 +391,10 @@ class PlumeField:
             each leak's mass goes into AERMOD's random (radially even) plume, and both
             states dilute with ``u_eff = sqrt(u^2 + 2 sigma_v^2)``.  0 (the default)
             keeps the coherent Gaussian plume alone; AERMOD's floor is 0.2 m/s.
-        reflect_walls: the faces between each leak's cell and its occupied
-            4-neighbours reflect its gas (image sources, module docstring) instead of
-            absorbing it; needs ``occlusion``.  :attr:`wall_faces` lists them.
+        reflect_walls: each leak's own wall (the faces between its cell and occupied
+            4-neighbours) turns a wind into it along the wall and reflects the gas
+            (module docstring) instead of absorbing it; needs ``occlusion`` and every
+            leak in a free cell.  :attr:`wall_faces` and :attr:`plumes` list the result.
     """
 
     def __init__(
@@ -435,15 +450,35 @@ class PlumeField:
         self.reflect_walls = bool(reflect_walls)
         if self.reflect_walls and occlusion is None:
             raise GasbenchError("reflect_walls needs an occlusion grid (the walls to reflect from)")
+        faces: list[tuple[WallFace, ...]] = []
+        for i, s in enumerate(self.sources):
+            if not self.reflect_walls or occlusion is None:
+                faces.append(())
+                continue
+            r, c = occlusion.world_to_cell(s.x, s.y)
+            if occlusion.occupied[r, c]:
+                raise GasbenchError(
+                    f"sources[{i}] at ({s.x}, {s.y}) m lies in an occupied cell; reflecting walls need "
+                    "each leak in a free cell (move it off the wall face into the free cell beside it)"
+                )
+            faces.append(_wall_faces(occlusion, s.x, s.y, wind.unit))
         #: per source, the wall faces that reflect its gas (empty without ``reflect_walls``)
-        self.wall_faces: tuple[tuple[WallFace, ...], ...] = tuple(
-            _wall_faces(occlusion, s.x, s.y) if self.reflect_walls and occlusion is not None else ()
-            for s in self.sources
+        self.wall_faces: tuple[tuple[WallFace, ...], ...] = tuple(faces)
+        #: per source, its coherent plumes ``(ux, uy, share)``: the wind's unit vector and 1,
+        #: or, in a wind into the leak's wall, the wall-parallel plumes it splits into
+        self.plumes: tuple[tuple[tuple[float, float, float], ...], ...] = tuple(
+            _wall_plumes(f, wind.unit) for f in self.wall_faces
         )
-        # Per source, its images: every non-empty subset of its faces, mirrored across each.
-        self._images: tuple[tuple[tuple[WallFace, ...], ...], ...] = tuple(
-            tuple(c for k in range(1, len(f) + 1) for c in itertools.combinations(f, k))
-            for f in self.wall_faces
+        # Per source, its images (every non-empty subset of its faces, mirrored across
+        # each) and the cells where each one counts.
+        self._images: tuple[tuple[tuple[tuple[WallFace, ...], np.ndarray], ...], ...] = tuple(
+            tuple(
+                (sub, _image_cells(occlusion, lit, f, sub))
+                for k in range(1, len(f) + 1)
+                for sub in itertools.combinations(f, k)
+            )
+            if f and occlusion is not None and lit is not None else ()
+            for f, lit in zip(self.wall_faces, self._lit or (None,) * len(self.sources), strict=True)
         )
 
     # -- plume kernel -----------------------------------------------------------------
@@ -498,7 +533,6 @@ class PlumeField:
         """
         pts = _as_points("points", points)
         out = np.zeros(len(pts))
-        ux, uy = self.wind.unit
         grid, lit = self.occlusion, self._lit
         chunk = 1 << 16
         for i0 in range(0, len(pts), chunk):
@@ -507,26 +541,25 @@ class PlumeField:
                 row, col = grid.world_to_cell(p[:, 0], p[:, 1])
                 on = grid.contains(row, col)
                 row, col = np.where(on, row, 0), np.where(on, col, 0)
-            fr = self.random_fraction
             for k, s in enumerate(self.sources):
                 if s.rate == 0:
                     continue
-                c = self._unit_concentration(s, p, ux, uy, fr)
-                if self._images[k]:
-                    free_side = np.ones(len(p), dtype=bool)
-                    for f in self.wall_faces[k]:
-                        free_side &= f.side * (p[:, f.axis] - f.at) >= 0.0
-                    for image in self._images[k]:
-                        c = c + np.where(free_side, self._unit_concentration(s, _mirror(p, image), ux, uy, fr), 0.0)
+                c = self._unit_concentration(k, p)
                 if grid is not None and lit is not None:
                     c = np.where(on & lit[k][row, col], c, 0.0)
+                for image, cells in self._images[k]:
+                    c = c + np.where(on & cells[row, col], self._unit_concentration(k, _mirror(p, image)), 0.0)
                 out[i0 : i0 + chunk] += (s.rate / self.u_eff * PPM_PER_G_M3) * c
         return out
 
-    def _unit_concentration(self, s: Source, p: np.ndarray, ux: float, uy: float, fr: float) -> np.ndarray:
-        """``C u_eff / Q`` [1/m²] of source ``s`` alone at points ``p`` ((n, 3) [m]), unoccluded."""
+    def _unit_concentration(self, k: int, p: np.ndarray) -> np.ndarray:
+        """``C u_eff / Q`` [1/m²] of source ``k`` alone at points ``p`` ((n, 3) [m]), unoccluded."""
+        s, fr = self.sources[k], self.random_fraction
         dxs, dys = p[:, 0] - s.x, p[:, 1] - s.y
-        c = (1.0 - fr) * self._unit_plume(dxs * ux + dys * uy, -dxs * uy + dys * ux, p[:, 2], s.z)
+        c = np.zeros(len(p))
+        if fr < 1.0:
+            for ux, uy, share in self.plumes[k]:
+                c += ((1.0 - fr) * share) * self._unit_plume(dxs * ux + dys * uy, -dxs * uy + dys * ux, p[:, 2], s.z)
         if fr > 0:
             c = c + fr * self._unit_random(np.hypot(dxs, dys), p[:, 2], s.z)
         return c
@@ -544,8 +577,10 @@ class PlumeField:
         Args:
             origins: ``(n, 3)`` beam start points [m], world frame.
             ends: ``(n, 3)`` beam end points [m] (where the beam hits a surface).
-            atol: absolute error allowed per beam and source [ppm·m] for cutting off the
-                plume's tails (the quadrature error itself is relative, see below).
+            atol: absolute error allowed per beam, source and term [ppm·m] for cutting
+                off the plume's tails (the quadrature error itself is relative, see
+                below).  A leak's terms are its plumes (two if its wall splits the wind)
+                times the plume and its wall images (up to three in a corner).
 
         Returns:
             ``(n, sources)`` integrals [ppm·m] of each source's concentration above
@@ -578,7 +613,8 @@ class PlumeField:
            5 standard deviations integrate with a relative error of 1.5e-8.
 
         Error bound: ``|error| <= atol * pieces + 1e-8 * integral``, ``pieces`` being the
-        number of sources (times the lit runs per beam under occlusion).  Measured
+        number of sources times their terms (times the lit runs per beam under
+        occlusion).  Wall images are integrated by the same rule along the mirrored beam.  Measured
         against fine composite quadrature on ~13,000 random beams of 0–30 m, many aimed
         at the sources, for every stability class, ``sigma0`` 0.02–0.5 m and winds
         0–3 m/s: relative error <= 7e-10 with a negligible ``atol``, and <= 4e-4 ppm·m
@@ -612,20 +648,16 @@ class PlumeField:
             else:
                 beam, t0, t1 = _lit_runs(pieces, self._lit[k])
             # The real plume along the beam, then each image's: the real plume along the
-            # mirrored beam, over the pieces of the beam on the free side of the faces.
+            # mirrored beam, over the runs of cells where that image counts.  The faces
+            # lie on grid lines, so the mirror maps the beam's pieces onto whole cells.
             terms = [(o, d, beam, t0, t1)]
-            if self._images[k]:
-                lo, hi = t0, t1
-                for f in self.wall_faces[k]:
-                    lo, hi = _interval_where(lo, hi, f.side * (o[beam, f.axis] - f.at), f.side * d[beam, f.axis],
-                                             0.0, np.inf)
-                keep = hi > lo
-                for image in self._images[k]:
-                    terms.append((_mirror(o, image), _mirror(d, image, direction=True), beam[keep], lo[keep], hi[keep]))
+            for image, cells in self._images[k] if pieces is not None else ():
+                terms.append((_mirror(o, image), _mirror(d, image, direction=True), *_lit_runs(pieces, cells)))
             for o_, d_, beam_, t0_, t1_ in terms:
                 if fr < 1.0:
-                    c = (1.0 - fr) * scale
-                    out[:, k] += c * self._integrate(s, o_, d_, beam_, t0_, t1_, n, atol / c)
+                    for ux, uy, share in self.plumes[k]:
+                        c = (1.0 - fr) * share * scale
+                        out[:, k] += c * self._integrate(s, (ux, uy), o_, d_, beam_, t0_, t1_, n, atol / c)
                 if fr > 0.0:
                     c = fr * scale
                     out[:, k] += c * self._integrate_random(s, o_, d_, beam_, t0_, t1_, n, atol / c)
@@ -692,13 +724,14 @@ class PlumeField:
         return np.bincount(beam, weights=acc, minlength=n)
 
     def _integrate(
-        self, s: Source, o: np.ndarray, d: np.ndarray, beam: np.ndarray, t0: np.ndarray,
-        t1: np.ndarray, n: int, tol: float,
+        self, s: Source, unit: tuple[float, float], o: np.ndarray, d: np.ndarray, beam: np.ndarray,
+        t0: np.ndarray, t1: np.ndarray, n: int, tol: float,
     ) -> np.ndarray:
         """Per beam, sum over pieces ``i`` (on beam ``beam[i]``, ``t`` in ``[t0[i], t1[i]]``
-        [m]) of ``∫ C u / Q dt`` [1/m]; each piece's tails cut with error <= ``tol`` [1/m]."""
+        [m]) of ``∫ C u / Q dt`` [1/m] for the plume blowing along ``unit``; each piece's
+        tails cut with error <= ``tol`` [1/m]."""
         # Beam pieces in the plume frame: x = x0 + dx t, etc.
-        ux, uy = self.wind.unit
+        ux, uy = unit
         ob, db = o[beam], d[beam]
         rx, ry = ob[:, 0] - s.x, ob[:, 1] - s.y
         x0, y0, z0 = rx * ux + ry * uy, -rx * uy + ry * ux, ob[:, 2] - s.z
@@ -859,25 +892,87 @@ class WallFace:
     side: int
 
 
-def _wall_faces(grid: OccupancyGrid, sx: float, sy: float) -> tuple[WallFace, ...]:
+def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, wind: tuple[float, float]) -> tuple[WallFace, ...]:
     """The faces between the cell of the point (sx, sy) [m] and its occupied 4-neighbours,
-    at most one per axis (the nearer one when both neighbours along an axis are walls)."""
+    at most one per axis: with walls on both sides along an axis (a one-cell slot), the
+    nearer face, and at equal distance the one ``wind`` (unit vector) blows towards (the
+    lower one in a wind along the slot)."""
     r, c = (int(v) for v in grid.world_to_cell(sx, sy))
     rows, cols = grid.shape
     s = grid.cell_size
     faces = []
     for axis, pos, idx, size, origin in ((0, sx, c, cols, grid.origin[0]), (1, sy, r, rows, grid.origin[1])):
-        best = None
+        found = []
         for step, side in ((-1, 1), (1, -1)):
             j = idx + step
-            if not 0 <= j < size or not (grid.occupied[r, j] if axis == 0 else grid.occupied[j, c]):
-                continue
-            at = origin + (idx + (step > 0)) * s  # the shared edge of the two cells
-            if best is None or abs(pos - at) < abs(pos - best.at):
-                best = WallFace(axis, float(at), side)
-        if best is not None:
-            faces.append(best)
+            if 0 <= j < size and (grid.occupied[r, j] if axis == 0 else grid.occupied[j, c]):
+                at = origin + (idx + (step > 0)) * s  # the shared edge of the two cells
+                found.append(WallFace(axis, float(at), side))
+        if len(found) == 2:
+            gap = abs(pos - found[0].at) - abs(pos - found[1].at)
+            if abs(gap) > 1e-9 * s:
+                found = [found[0] if gap < 0 else found[1]]
+            else:  # the face the wind blows into has its wall on side -side
+                found = [found[1] if wind[axis] > 0 else found[0]]
+        faces.extend(found)
     return tuple(faces)
+
+
+def _into(face: WallFace, wind: tuple[float, float]) -> float:
+    """The component [-] of the unit ``wind`` that blows into ``face``'s wall."""
+    return -face.side * wind[face.axis]
+
+
+def _wall_plumes(faces: tuple[WallFace, ...], wind: tuple[float, float]) -> tuple[tuple[float, float, float], ...]:
+    """A leak's coherent plumes ``(ux, uy, share)`` by the wall-flow rule (module docstring)."""
+    into = [f for f in faces if _into(f, wind) > 0.0]
+    if not into:
+        return ((wind[0], wind[1], 1.0),)
+
+    def away(f: WallFace) -> tuple[float, float]:  # along the other wall, away from f
+        return (float(f.side), 0.0) if f.axis == 0 else (0.0, float(f.side))
+
+    if len(into) == 2:  # into an inner corner: out along both walls
+        return (*away(into[1]), 0.5), (*away(into[0]), 0.5)
+    f = into[0]
+    along = wind[1 - f.axis]  # the wind's component along the wall
+    t = (0.0, 1.0) if f.axis == 0 else (1.0, 0.0)
+    sign = 1.0 if along >= 0 else -1.0
+    split = ((sign, (1.0 + abs(along)) / 2.0), (-sign, (1.0 - abs(along)) / 2.0))
+    merged: dict[tuple[float, float], float] = {}
+    for direction, share in split:
+        d = (direction * t[0], direction * t[1])
+        other = [g for g in faces if g is not f and _into(g, d) > 0.0]
+        if other:  # runs into the corner's other wall: out along it, away from f
+            d = away(f)
+        if share > 0.0:
+            merged[d] = merged.get(d, 0.0) + share
+    return tuple((dx, dy, share) for (dx, dy), share in merged.items())
+
+
+def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ...],
+                 image: tuple[WallFace, ...]) -> np.ndarray:
+    """``(rows, cols)`` bool: where the image across ``image`` counts: cells the leak sees,
+    on the free side of all its ``faces``, whose mirror cell holds no gas of the leak's
+    own (it is dark, a wall or off the grid), so the image returns only gas the walls took."""
+    rows, cols = grid.shape
+    s = grid.cell_size
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    ok = lit.copy()
+    mr, mc = rr, cc
+    for f in faces:
+        line = round((f.at - grid.origin[f.axis]) / s)  # the face's grid line
+        idx = cc if f.axis == 0 else rr
+        ok &= (idx >= line) if f.side > 0 else (idx < line)
+        if f in image:
+            if f.axis == 0:
+                mc = 2 * line - 1 - mc
+            else:
+                mr = 2 * line - 1 - mr
+    inside = (mr >= 0) & (mr < rows) & (mc >= 0) & (mc < cols)
+    mirror_lit = np.zeros_like(ok)
+    mirror_lit[inside] = lit[mr[inside], mc[inside]]
+    return ok & ~mirror_lit
 
 
 def _mirror(a: np.ndarray, faces: tuple[WallFace, ...], direction: bool = False) -> np.ndarray:

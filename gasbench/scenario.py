@@ -174,7 +174,7 @@ class GasSpec:
     sigma0_m: float = 0.1            # initial plume spread at the source [m]
     virtual_source: bool = True      # Turner's virtual point source for sigma0 (see gas.PlumeField)
     line_of_sight: bool = True       # zero concentration behind walls (indoor)
-    reflect_walls: bool = True       # with line_of_sight, a leak's own wall faces reflect its gas
+    reflect_walls: bool = True       # a leak's own wall turns the wind and reflects the gas; needs line_of_sight
     sigma_v_m_s: float = 0.0         # lateral turbulence for AERMOD plume meander [m/s]; 0 = off
 
 

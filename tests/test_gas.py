@@ -671,19 +671,49 @@ def test_reflecting_wall_keeps_every_gram_in_a_wind_along_it(virtual: bool) -> N
 
 
 def test_reflected_gas_is_the_plume_plus_its_mirror_image() -> None:
-    # Wind into the wall at 45°: on the free side, C = C_plume(p) + C_plume(mirror(p)).
-    grid, src, wind = corridor_grid(), Source(10.0, 0.75, 0.5, 0.2), Wind(0.3, -math.pi / 4)
+    # Wind away from the wall at 45°: on the free side, C = C_plume(p) + C_plume(mirror(p)).
+    grid, src, wind = corridor_grid(), Source(10.0, 0.75, 0.5, 0.2), Wind(0.3, math.pi / 4)
     reflect = PlumeField([src], wind, "B", sigma0=0.3, occlusion=grid, reflect_walls=True)
     open_air = PlumeField([src], wind, "B", sigma0=0.3)
+    assert reflect.plumes == (((*wind.unit, 1.0),),)  # blowing away from the wall: unchanged
     rng = np.random.default_rng(5)
     p = np.c_[rng.uniform(0.0, 30.0, 500), rng.uniform(0.5, 20.0, 500), rng.uniform(0.0, 2.0, 500)]
     mirrored = p * [1, -1, 1] + [0, 1.0, 0]
     np.testing.assert_allclose(reflect.concentration(p), open_air.concentration(p) + open_air.concentration(mirrored),
                                rtol=1e-12)
-    # the gas blown into the wall comes back instead of vanishing into it
-    absorb = PlumeField([src], wind, "B", sigma0=0.3, occlusion=grid)
-    assert reflect.concentration(p).sum() > 5 * absorb.concentration(p).sum()
     assert reflect.concentration(np.array([[10.0, 0.25, 0.5], [10.0, -3.0, 0.5]])).max() == 0.0  # wall, off grid
+
+
+@pytest.mark.parametrize("angle_deg", [90.0, 60.0, 20.0])
+def test_wind_into_the_wall_turns_along_it_and_splits_like_a_jet_on_a_plate(angle_deg: float) -> None:
+    # A wind at theta to the wall leaves along it with shares (1 ± cos theta) / 2 at the
+    # same speed: the flux through crosswind planes 3 m along the wall either way.
+    grid, src = corridor_grid(), Source(15.0, 0.75, 0.5, 0.2)
+    theta = math.radians(angle_deg)
+    wind = Wind(0.3, -theta)  # towards +x and into the wall at y = 0.5
+    field = PlumeField([src], wind, "A", sigma0=0.3, occlusion=grid, virtual_source=True, reflect_walls=True)
+    plus, minus = (1 + math.cos(theta)) / 2, (1 - math.cos(theta)) / 2
+    np.testing.assert_allclose(field.plumes[0], [(1.0, 0.0, plus), (-1.0, 0.0, minus)], rtol=1e-12, atol=1e-15)
+    q_over_u = src.rate / wind.speed * PPM_PER_G_M3
+    assert free_side_flux(field, 18.0, 0.5) == pytest.approx(plus * q_over_u, rel=2e-4)
+    assert free_side_flux(field, 12.0, 0.5) == pytest.approx(minus * q_over_u, rel=2e-4, abs=1e-9 * q_over_u)
+    # nothing bounces back against the wind: 3 m out from the leak the air is clean
+    # (the specular image alone put a plume there reading ~1000 ppm·m on such a beam)
+    o, e = np.array([[14.0, 3.75, 0.5]]), np.array([[16.0, 3.75, 0.5]])
+    assert field.beam_integral(o, e)[0] < 1e-6 * q_over_u
+
+
+def test_wall_flow_is_continuous_in_the_wind_direction() -> None:
+    grid, src = corridor_grid(), Source(15.0, 0.75, 0.5, 0.2)
+    o = np.array([[16.0, 0.6, 0.5], [20.0, 0.6, 0.3], [13.0, 1.5, 0.5], [17.0, 0.6, 1.0]])
+    e = np.array([[16.0, 9.0, 0.5], [20.0, 9.0, 0.8], [22.0, 1.5, 0.5], [25.0, 6.0, 0.0]])
+
+    def read(direction: float) -> np.ndarray:
+        return PlumeField([src], Wind(0.3, direction), "B", sigma0=0.3, occlusion=grid,
+                          reflect_walls=True).beam_integral(o, e)
+
+    np.testing.assert_allclose(read(-1e-7), read(1e-7), rtol=1e-5)  # into the wall / away from it
+    assert read(0.0).min() > 10.0
 
 
 CORNER_MAP = """
@@ -701,21 +731,22 @@ CORNER_MAP = """
 
 
 @pytest.mark.parametrize("sigma_v", [0.0, 0.3])
-def test_corner_leak_has_three_images_and_beams_match_sampled_concentration(sigma_v: float) -> None:
+@pytest.mark.parametrize("direction", [-2.5, 0.3, 2.0])
+def test_corner_leak_beams_match_sampled_concentration(sigma_v: float, direction: float) -> None:
     grid = from_ascii(CORNER_MAP, cell_size=0.5)  # row 0 of the text is the top (largest y)
     src = Source(0.75, 0.75, 0.3, 0.1)  # the inner corner: walls west (x = 0.5) and south (y = 0.5)
-    wind = Wind(0.3, -2.5)  # into the corner
-    field = PlumeField([src], wind, "A", sigma0=0.3, occlusion=grid, virtual_source=True, reflect_walls=True,
-                       sigma_v=sigma_v)
+    field = PlumeField([src], Wind(0.3, direction), "A", sigma0=0.3, occlusion=grid, virtual_source=True,
+                       reflect_walls=True, sigma_v=sigma_v)
     assert set(field.wall_faces[0]) == {WallFace(0, 0.5, 1), WallFace(1, 0.5, 1)}
     _, _, got, ref = beams_across_the_wall(field, seed=13)
     np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
 
 
 def test_corner_leak_keeps_its_gas_in_the_corner() -> None:
-    # Walls west and south of a 10 m x 10 m room: the quadrant's copies under the three
-    # mirrors tile the 20 m x 20 m square, so the room holds (at any height) what the
-    # open-air plume spreads over the square; the absorbing corner keeps a sliver.
+    # Walls west and south of a 10 m x 10 m room, wind into the corner: the gas leaves
+    # along both walls, half each, and the room holds (at any height) what those two
+    # plumes spread over the 20 m x 20 m square of its mirror copies; the absorbing
+    # corner keeps a sliver.
     occ = np.zeros((21, 21), dtype=bool)
     occ[0, :] = occ[:, 0] = True
     grid = OccupancyGrid(occ, np.zeros_like(occ), 0.5)
@@ -723,14 +754,64 @@ def test_corner_leak_keeps_its_gas_in_the_corner() -> None:
     kw = dict(stability="A", sigma0=0.3, virtual_source=True)
     reflect = PlumeField([src], wind, occlusion=grid, reflect_walls=True, **kw)
     assert len(reflect.wall_faces[0]) == 2
+    assert sorted(reflect.plumes[0]) == [(0.0, 1.0, 0.5), (1.0, 0.0, 0.5)]
     c = (np.arange(200) + 0.5) * 0.05
     xx, yy = np.meshgrid(0.5 + c, 0.5 + c)
     room = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
     xx, yy = np.meshgrid(np.r_[0.5 - c[::-1], 0.5 + c], np.r_[0.5 - c[::-1], 0.5 + c])
     square = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
+    half = Source(src.x, src.y, src.z, src.rate / 2)
+    exits = sum(PlumeField([half], Wind(0.3, a), **kw).concentration(square).sum() for a in (0.0, math.pi / 2))
     in_room = reflect.concentration(room).sum()
-    assert in_room == pytest.approx(PlumeField([src], wind, **kw).concentration(square).sum(), rel=1e-9)
+    assert in_room == pytest.approx(exits, rel=1e-9)
     assert PlumeField([src], wind, occlusion=grid, **kw).concentration(room).sum() < 0.2 * in_room
+
+
+SHORT_WALL_MAP = """
+..........................
+..........................
+..........................
+..........................
+..........................
+..........................
+..........................
+.......#########..........
+..........................
+....................#.....
+..........................
+"""
+
+
+@pytest.mark.parametrize("direction", [0.0, 0.4, -0.6, 2.8])
+def test_a_short_wall_returns_only_the_gas_it_took(direction: float) -> None:
+    # A leak below a wall 4.5 m long, 0.75 m from its east end; a post stands further
+    # east.  An image adds gas only where the mirror point is dark (behind the wall or
+    # the post, or in them): past the wall's end, where the leak sees both a point and
+    # its mirror, the point holds the plume alone, so no gas is counted twice.
+    grid = from_ascii(SHORT_WALL_MAP, cell_size=0.5)  # wall: y = 1.5-2.0 m, x = 3.5-8.0 m; post x = 10-10.5
+    src = Source(7.25, 1.25, 0.5, 0.1)
+    kw = dict(stability="A", sigma0=0.3, virtual_source=True)
+    field = PlumeField([src], Wind(0.4, direction), occlusion=grid, reflect_walls=True, **kw)
+    assert field.wall_faces == ((WallFace(1, 1.5, -1),),)
+    plumes = [(Source(src.x, src.y, src.z, src.rate * sh), Wind(0.4, math.atan2(uy, ux)))
+              for ux, uy, sh in field.plumes[0]]
+    rng = np.random.default_rng(21)
+    p = np.c_[rng.uniform(0.0, 13.0, 4000), rng.uniform(0.0, 5.5, 4000), rng.uniform(0.0, 1.5, 4000)]
+    m = p * [1, -1, 1] + [0, 3.0, 0]
+    real = sum(PlumeField([q], w, occlusion=grid, **kw).concentration(p) for q, w in plumes)
+    image = sum(PlumeField([q], w, **kw).concentration(m) for q, w in plumes)
+    lit = field.lit_grids[0]
+    r, c = grid.world_to_cell(p[:, 0], p[:, 1])
+    mr, mc = grid.world_to_cell(m[:, 0], m[:, 1])
+    m_on = grid.contains(mr, mc)
+    m_lit = np.zeros(len(p), dtype=bool)
+    m_lit[m_on] = lit[mr[m_on], mc[m_on]]
+    counts = lit[r, c] & (p[:, 1] < 1.5) & ~m_lit
+    np.testing.assert_allclose(field.concentration(p), real + np.where(counts, image, 0.0), rtol=1e-12, atol=1e-12)
+    assert (lit[r, c] & (p[:, 1] < 1.5) & m_lit & (image > 1.0)).sum() >= 20  # past the end: plume alone
+    assert (lit[r, c] & (p[:, 1] > 2.0) & ~m_lit).sum() >= 20  # beyond the face and past the end: no image
+    _, _, got, ref = beams_across_the_wall(field, seed=17)
+    np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
 
 
 def test_wall_faces_pick_the_leaks_own_walls() -> None:
@@ -745,6 +826,11 @@ def test_wall_faces_pick_the_leaks_own_walls() -> None:
     wind = Wind(0.5, 1.0)
     slot = PlumeField([Source(2.3, 1.5, 0.2, 0.1)], wind, occlusion=grid, reflect_walls=True)
     assert slot.wall_faces == ((WallFace(0, 2.0, 1),),)  # walls both sides: the nearer face
+    upper = PlumeField([Source(2.8, 1.5, 0.2, 0.1)], wind, occlusion=grid, reflect_walls=True)
+    assert upper.wall_faces == ((WallFace(0, 3.0, -1),),)
+    for direction, face in ((0.2, WallFace(0, 3.0, -1)), (math.pi - 0.2, WallFace(0, 2.0, 1))):
+        middle = PlumeField([Source(2.5, 1.5, 0.2, 0.1)], Wind(0.5, direction), occlusion=grid, reflect_walls=True)
+        assert middle.wall_faces == ((face,),)  # equal distance: the face the wind blows towards
     alone = Source(5.5, 0.5, 0.2, 0.1)  # no occupied 4-neighbour: no image, the same field
     reflect = PlumeField([alone], wind, occlusion=grid, reflect_walls=True)
     absorb = PlumeField([alone], wind, occlusion=grid)
@@ -754,3 +840,5 @@ def test_wall_faces_pick_the_leaks_own_walls() -> None:
     np.testing.assert_array_equal(reflect.beam_integral(o, e), absorb.beam_integral(o, e))
     with pytest.raises(GasbenchError, match="reflect_walls needs an occlusion grid"):
         PlumeField([alone], wind, reflect_walls=True)
+    with pytest.raises(GasbenchError, match=r"sources\[0\] at \(1.5, 1.5\) m lies in an occupied cell"):
+        PlumeField([Source(1.5, 1.5, 0.2, 0.1)], wind, occlusion=grid, reflect_walls=True)
