@@ -55,23 +55,27 @@ The leak's own wall (``reflect_walls=True``, with ``occlusion``)
 A leak on a pipe along a wall is a fraction of a metre from the wall face, and in half
 of all wind directions its plume blows into that face at once.  Zeroing the gas behind
 the face, as occlusion alone does, deletes it: a leak 0.25 m from a wall with
-``sigma0`` = 0.3 m loses a fifth of its gas at the leak and a third to two fifths 3 m
-downwind even in a wind along the wall, and in a wind into the wall at more than ~20°
+``sigma0`` = 0.3 m loses a fifth of its gas at the leak and, for classes A–C, a third
+to two fifths 3 m downwind even in a wind along the wall, and in a wind into the wall at more than ~20°
 most of it within a metre.  A wall neither absorbs methane nor lets air through, so the
 faces the leak's cell shares with occupied cells (at most one per axis) shape its plume
 in two ways.
 
 *Wall flow.*  Air cannot blow through the face, so a wind into it turns along it.  The
-plume then follows the wall, split as a jet striking a plate splits (momentum
-conservation along the wall, speed unchanged: the inclined-plate result of elementary
-fluid mechanics): for a wind at angle ``theta`` to the wall, shares
-``(1 + cos theta) / 2`` in the direction of the wind's along-wall component and
-``(1 - cos theta) / 2`` against it, each a plume at speed ``u`` along the wall.  A
-share that runs into the other wall of an inner corner turns out along that wall; a
-wind into both walls of a corner leaves along each with half the gas.  A wind along
-the wall or away from it is unchanged, and the split is continuous in the wind
-direction.  (The wind further away stays uniform, so the turned plume does not turn
-back downwind after the wall ends.)
+plume then follows the wall, split by analogy with a free jet striking an inclined
+plate (momentum along the plate conserved, speed unchanged): for a wind at angle
+``theta`` to the wall, shares ``(1 + cos theta) / 2`` in the direction of the wind's
+along-wall component and ``(1 - cos theta) / 2`` against it, each a plume at speed ``u``
+along the wall.  That is a heuristic, not a solution for a wind on a wall (a
+stagnation flow, in which the gas follows the streamline through the leak and the
+share sent against the along-wall wind would not travel far), chosen because it keeps
+every gram and is continuous in the wind direction.  A share that runs into the other
+wall of an inner corner turns out along that wall; a wind into both walls of a corner
+leaves along each with half the gas.  A share turns only if its wall runs on at least
+:data:`MIN_TURNING_WALL_M` beyond the leak; the air flows round a shorter wall (a
+post, a door jamb), and that share keeps the wind.  A wind along the wall or away from
+it is unchanged.  The wind elsewhere stays uniform, so a turned plume goes on straight
+after its wall ends instead of turning back downwind.
 
 *Reflection.*  Each face is a reflecting plane, by the method of images that already
 gives the ground reflection in ``z``::
@@ -79,14 +83,18 @@ gives the ground reflection in ``z``::
     C(p) = C_plume(p) + sum over images  C_plume(M(p))     for p on the free side
 
 ``M`` mirrors a point across the face (an inner corner has three images).
-``C_plume(M(p))`` is the plume's gas beyond the face folded back onto the free side;
-with the plume along or away from the wall, that is the exact zero-flux wall for a wall
-that outlasts the plume.  An image term counts only in cells the leak sees, on the
-free side of all its faces, and where the mirror cell holds none of the leak's own gas
-(it is dark, a wall or off the grid), so past the end of a wall or across a doorway no
-gas is counted twice.  Where a leak's cell has walls on both sides along one axis (a
-one-cell slot), only the nearer face acts, and at equal distance the one the wind
-blows towards.
+``C_plume(M(p))`` is the plume's gas beyond the face folded back onto the free side:
+for a plume along the wall that is the exact zero-flux wall, for a wall that outlasts
+the plume; for a plume blowing away from the wall it returns exactly the gas beyond the
+face.  An image term counts only in cells the leak sees, on the free side of all its
+faces, and where the reflection path meets the wall: the line from the leak to the
+mirror of the cell's centre crosses each mirrored face on one of that wall's cells.
+Past the end of a wall or across a doorway nothing reflects, and no gas is counted
+twice.
+
+Where a leak's cell has walls on both sides along one axis (a one-cell slot), only the
+nearer face acts, and at equal distance the one the wind blows towards (the lower one
+in a wind along the slot); the other wall absorbs what reaches it.
 
 Plume meander at low wind (optional, ``sigma_v > 0``)
 -----------------------------------------------------
@@ -467,18 +475,19 @@ class PlumeField:
         #: per source, its coherent plumes ``(ux, uy, share)``: the wind's unit vector and 1,
         #: or, in a wind into the leak's wall, the wall-parallel plumes it splits into
         self.plumes: tuple[tuple[tuple[float, float, float], ...], ...] = tuple(
-            _wall_plumes(f, wind.unit) for f in self.wall_faces
+            _wall_plumes(f, wind.unit, _wall_runs(occlusion, f, s.x, s.y) if f and occlusion is not None else {})
+            for f, s in zip(self.wall_faces, self.sources, strict=True)
         )
         # Per source, its images (every non-empty subset of its faces, mirrored across
         # each) and the cells where each one counts.
         self._images: tuple[tuple[tuple[tuple[WallFace, ...], np.ndarray], ...], ...] = tuple(
             tuple(
-                (sub, _image_cells(occlusion, lit, f, sub))
+                (sub, _image_cells(occlusion, lit, f, sub, s.x, s.y))
                 for k in range(1, len(f) + 1)
                 for sub in itertools.combinations(f, k)
             )
             if f and occlusion is not None and lit is not None else ()
-            for f, lit in zip(self.wall_faces, self._lit or (None,) * len(self.sources), strict=True)
+            for f, lit, s in zip(self.wall_faces, self._lit or (None,) * len(self.sources), self.sources, strict=True)
         )
 
     # -- plume kernel -----------------------------------------------------------------
@@ -913,7 +922,7 @@ def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, wind: tuple[float, fl
             if abs(gap) > 1e-9 * s:
                 found = [found[0] if gap < 0 else found[1]]
             else:  # the face the wind blows into has its wall on side -side
-                found = [found[1] if wind[axis] > 0 else found[0]]
+                found = [found[1] if wind[axis] > 1e-12 else found[0]]
         faces.extend(found)
     return tuple(faces)
 
@@ -923,8 +932,36 @@ def _into(face: WallFace, wind: tuple[float, float]) -> float:
     return -face.side * wind[face.axis]
 
 
-def _wall_plumes(faces: tuple[WallFace, ...], wind: tuple[float, float]) -> tuple[tuple[float, float, float], ...]:
-    """A leak's coherent plumes ``(ux, uy, share)`` by the wall-flow rule (module docstring)."""
+#: A wall turns the wind along it only where it runs on at least this far [m] beyond the
+#: leak; the air flows round a shorter one (a post, a pipe stand, a door jamb).
+MIN_TURNING_WALL_M = 1.0
+
+
+def _wall_runs(grid: OccupancyGrid, faces: tuple[WallFace, ...], sx: float, sy: float) -> dict:
+    """For each face and each way along it (+1, -1): how far [m] its wall runs on beyond
+    the point (sx, sy) [m], over consecutive occupied cells of the wall's layer."""
+    r, c = (int(v) for v in grid.world_to_cell(sx, sy))
+    rows, cols = grid.shape
+    s = grid.cell_size
+    runs = {}
+    for f in faces:
+        line = round((f.at - grid.origin[f.axis]) / s)
+        layer = line - 1 if f.side > 0 else line  # the wall's cells next to the face
+        along, pos, size, origin = (r, sy, rows, grid.origin[1]) if f.axis == 0 else (c, sx, cols, grid.origin[0])
+        for sign in (1, -1):
+            j = along
+            while 0 <= j + sign < size and (grid.occupied[j + sign, layer] if f.axis == 0
+                                            else grid.occupied[layer, j + sign]):
+                j += sign
+            end = origin + (j + (sign > 0)) * s  # the wall's far edge that way
+            runs[f, sign] = abs(end - pos)
+    return runs
+
+
+def _wall_plumes(faces: tuple[WallFace, ...], wind: tuple[float, float],
+                 runs: dict) -> tuple[tuple[float, float, float], ...]:
+    """A leak's coherent plumes ``(ux, uy, share)`` by the wall-flow rule (module docstring);
+    ``runs`` from :func:`_wall_runs`."""
     into = [f for f in faces if _into(f, wind) > 0.0]
     if not into:
         return ((wind[0], wind[1], 1.0),)
@@ -933,46 +970,63 @@ def _wall_plumes(faces: tuple[WallFace, ...], wind: tuple[float, float]) -> tupl
         return (float(f.side), 0.0) if f.axis == 0 else (0.0, float(f.side))
 
     if len(into) == 2:  # into an inner corner: out along both walls
-        return (*away(into[1]), 0.5), (*away(into[0]), 0.5)
-    f = into[0]
-    along = wind[1 - f.axis]  # the wind's component along the wall
-    t = (0.0, 1.0) if f.axis == 0 else (1.0, 0.0)
-    sign = 1.0 if along >= 0 else -1.0
-    split = ((sign, (1.0 + abs(along)) / 2.0), (-sign, (1.0 - abs(along)) / 2.0))
+        split = [(away(into[1]), 0.5), (away(into[0]), 0.5)]
+    else:
+        f = into[0]
+        along = wind[1 - f.axis]  # the wind's component along the wall
+        t = (0.0, 1.0) if f.axis == 0 else (1.0, 0.0)
+        sign = 1.0 if along >= 0 else -1.0
+        split = []
+        for direction, share in ((sign, (1.0 + abs(along)) / 2.0), (-sign, (1.0 - abs(along)) / 2.0)):
+            d = (direction * t[0], direction * t[1])
+            if any(g is not f and _into(g, d) > 0.0 for g in faces):
+                d = away(f)  # runs into the corner's other wall: out along it, away from f
+            split.append((d, share))
     merged: dict[tuple[float, float], float] = {}
-    for direction, share in split:
-        d = (direction * t[0], direction * t[1])
-        other = [g for g in faces if g is not f and _into(g, d) > 0.0]
-        if other:  # runs into the corner's other wall: out along it, away from f
-            d = away(f)
+    for d, share in split:
+        # the wall this share runs along (the face across the other axis) must run on
+        runs_along = next(g for g in faces if g.axis == (0 if d[0] == 0.0 else 1))
+        if runs[runs_along, 1 if d[0] + d[1] > 0 else -1] < MIN_TURNING_WALL_M:
+            d = wind  # a short wall: the air flows round it and this share keeps the wind
         if share > 0.0:
             merged[d] = merged.get(d, 0.0) + share
     return tuple((dx, dy, share) for (dx, dy), share in merged.items())
 
 
 def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ...],
-                 image: tuple[WallFace, ...]) -> np.ndarray:
-    """``(rows, cols)`` bool: where the image across ``image`` counts: cells the leak sees,
-    on the free side of all its ``faces``, whose mirror cell holds no gas of the leak's
-    own (it is dark, a wall or off the grid), so the image returns only gas the walls took."""
+                 image: tuple[WallFace, ...], sx: float, sy: float) -> np.ndarray:
+    """``(rows, cols)`` bool: where the image across ``image`` counts for the leak at
+    (sx, sy) [m]: cells the leak sees, on the free side of all its ``faces``, whose
+    reflection path hits the wall: the straight line from the leak to the mirror of the
+    cell's centre crosses each face of ``image`` on one of that wall's cells.  Past the
+    end of a wall, or across a doorway, nothing reflects the gas and the image is 0."""
     rows, cols = grid.shape
     s = grid.cell_size
     rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
     ok = lit.copy()
-    mr, mc = rr, cc
     for f in faces:
         line = round((f.at - grid.origin[f.axis]) / s)  # the face's grid line
         idx = cc if f.axis == 0 else rr
         ok &= (idx >= line) if f.side > 0 else (idx < line)
-        if f in image:
-            if f.axis == 0:
-                mc = 2 * line - 1 - mc
-            else:
-                mr = 2 * line - 1 - mr
-    inside = (mr >= 0) & (mr < rows) & (mc >= 0) & (mc < cols)
-    mirror_lit = np.zeros_like(ok)
-    mirror_lit[inside] = lit[mr[inside], mc[inside]]
-    return ok & ~mirror_lit
+    px, py = grid.cell_to_world(rr, cc)
+    m = [px, py]
+    for f in image:
+        m[f.axis] = 2.0 * f.at - m[f.axis]
+    leak = (sx, sy)
+    for f in image:
+        a, b = f.axis, 1 - f.axis
+        with np.errstate(divide="ignore", invalid="ignore"):  # m[a] = leak[a] only behind the wall
+            t = (f.at - leak[a]) / (m[a] - leak[a])
+            cross = leak[b] + t * (m[b] - leak[b])  # where the path meets the face's plane
+        line = round((f.at - grid.origin[a]) / s)
+        layer = line - 1 if f.side > 0 else line
+        kf = np.floor((cross - grid.origin[b]) / s)
+        size = rows if b == 1 else cols
+        on = np.isfinite(kf) & (kf >= 0) & (kf < size)
+        kk = np.where(on, kf, 0).astype(np.int64)
+        wall = grid.occupied[kk, layer] if a == 0 else grid.occupied[layer, kk]
+        ok &= on & wall
+    return ok
 
 
 def _mirror(a: np.ndarray, faces: tuple[WallFace, ...], direction: bool = False) -> np.ndarray:

@@ -772,8 +772,8 @@ SHORT_WALL_MAP = """
 ..........................
 ..........................
 ..........................
-..........................
-..........................
+.......................###
+.......................###
 ..........................
 .......#########..........
 ..........................
@@ -782,36 +782,58 @@ SHORT_WALL_MAP = """
 """
 
 
-@pytest.mark.parametrize("direction", [0.0, 0.4, -0.6, 2.8])
-def test_a_short_wall_returns_only_the_gas_it_took(direction: float) -> None:
+@pytest.mark.parametrize("direction", [0.0, 0.4, -0.6, 2.8, 1.5708])
+def test_a_short_wall_reflects_only_where_it_is(direction: float) -> None:
     # A leak below a wall 4.5 m long, 0.75 m from its east end; a post stands further
-    # east.  An image adds gas only where the mirror point is dark (behind the wall or
-    # the post, or in them): past the wall's end, where the leak sees both a point and
-    # its mirror, the point holds the plume alone, so no gas is counted twice.
-    grid = from_ascii(SHORT_WALL_MAP, cell_size=0.5)  # wall: y = 1.5-2.0 m, x = 3.5-8.0 m; post x = 10-10.5
+    # east, a machine past the wall's end beyond its line.  An image adds gas at a point
+    # only if the reflection path (the line from the leak to the mirror point) meets the
+    # wall: past the wall's end it is the plume alone, so nothing is counted twice and
+    # the machine reflects nothing; a wind into the wall turns along it only westwards,
+    # where it runs on for more than a metre.
+    grid = from_ascii(SHORT_WALL_MAP, cell_size=0.5)  # wall: y = 1.5-2.0 m, x = 3.5-8.0 m
     src = Source(7.25, 1.25, 0.5, 0.1)
     kw = dict(stability="A", sigma0=0.3, virtual_source=True)
     field = PlumeField([src], Wind(0.4, direction), occlusion=grid, reflect_walls=True, **kw)
     assert field.wall_faces == ((WallFace(1, 1.5, -1),),)
+    if math.sin(direction) > 0:  # into the wall
+        assert all(dx < 0 for dx, dy, _ in field.plumes[0] if (dx, dy) != Wind(0.4, direction).unit)
     plumes = [(Source(src.x, src.y, src.z, src.rate * sh), Wind(0.4, math.atan2(uy, ux)))
               for ux, uy, sh in field.plumes[0]]
     rng = np.random.default_rng(21)
     p = np.c_[rng.uniform(0.0, 13.0, 4000), rng.uniform(0.0, 5.5, 4000), rng.uniform(0.0, 1.5, 4000)]
+    r, c = grid.world_to_cell(p[:, 0], p[:, 1])
+    centre = np.c_[grid.cell_to_world(r, c)]
     m = p * [1, -1, 1] + [0, 3.0, 0]
     real = sum(PlumeField([q], w, occlusion=grid, **kw).concentration(p) for q, w in plumes)
     image = sum(PlumeField([q], w, **kw).concentration(m) for q, w in plumes)
-    lit = field.lit_grids[0]
-    r, c = grid.world_to_cell(p[:, 0], p[:, 1])
-    mr, mc = grid.world_to_cell(m[:, 0], m[:, 1])
-    m_on = grid.contains(mr, mc)
-    m_lit = np.zeros(len(p), dtype=bool)
-    m_lit[m_on] = lit[mr[m_on], mc[m_on]]
-    counts = lit[r, c] & (p[:, 1] < 1.5) & ~m_lit
+    # where the line from the leak to the mirrored cell centre crosses y = 1.5
+    mx, my = centre[:, 0], 3.0 - centre[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):  # my = src.y only behind the wall
+        x_cross = src.x + (1.5 - src.y) / (my - src.y) * (mx - src.x)
+    counts = field.lit_grids[0][r, c] & (p[:, 1] < 1.5) & (x_cross >= 3.5) & (x_cross < 8.0)
     np.testing.assert_allclose(field.concentration(p), real + np.where(counts, image, 0.0), rtol=1e-12, atol=1e-12)
-    assert (lit[r, c] & (p[:, 1] < 1.5) & m_lit & (image > 1.0)).sum() >= 20  # past the end: plume alone
-    assert (lit[r, c] & (p[:, 1] > 2.0) & ~m_lit).sum() >= 20  # beyond the face and past the end: no image
+    past_end = field.lit_grids[0][r, c] & (p[:, 1] < 1.5) & (x_cross >= 8.0) & (image > 1.0)
+    if direction in (0.0, 0.4, -0.6):  # the plume passes the wall's end: the plume alone there
+        assert past_end.sum() >= 20
     _, _, got, ref = beams_across_the_wall(field, seed=17)
     np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
+
+
+def test_a_post_does_not_turn_the_wind() -> None:
+    # One occupied cell: the air flows round it, so a wind into it keeps its direction.
+    grid = from_ascii(
+        """
+        .........
+        ....#....
+        .........
+        .........
+        """,
+        cell_size=0.5,
+    )
+    wind = Wind(0.3, math.pi / 2)
+    field = PlumeField([Source(2.25, 0.75, 0.5, 0.1)], wind, "B", occlusion=grid, reflect_walls=True)
+    assert field.wall_faces == ((WallFace(1, 1.0, -1),),)
+    assert field.plumes == (((*wind.unit, 1.0),),)
 
 
 def test_wall_faces_pick_the_leaks_own_walls() -> None:
