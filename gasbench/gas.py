@@ -56,10 +56,10 @@ A leak on a pipe along a wall is a fraction of a metre from the wall face, and i
 of all wind directions its plume blows into that face at once.  Zeroing the gas behind
 the face, as occlusion alone does, deletes it: a leak 0.25 m from a wall with
 ``sigma0`` = 0.3 m loses a fifth of its gas at the leak and, for classes A–C, a third
-to two fifths 3 m downwind even in a wind along the wall, and in a wind into the wall at more than ~20°
-most of it within a metre.  A wall neither absorbs methane nor lets air through, so the
-faces the leak's cell shares with occupied cells (at most one per axis) shape its plume
-in two ways.
+to two fifths 3 m downwind even in a wind along the wall, and in a wind into the wall
+at more than ~20° most of it within a metre.  A wall neither absorbs methane nor lets
+air through, so the faces the leak's cell shares with occupied cells (at most one per
+axis) shape its plume in two ways.
 
 *Wall flow.*  Air cannot blow through the face, so a wind into it turns along it.  The
 plume then follows the wall, split by analogy with a free jet striking an inclined
@@ -623,7 +623,8 @@ class PlumeField:
 
         Error bound: ``|error| <= atol * pieces + 1e-8 * integral``, ``pieces`` being the
         number of sources times their terms (times the lit runs per beam under
-        occlusion).  Wall images are integrated by the same rule along the mirrored beam.  Measured
+        occlusion).  Wall images are integrated by the same rule along the mirrored
+        beam.  Measured
         against fine composite quadrature on ~13,000 random beams of 0–30 m, many aimed
         at the sources, for every stability class, ``sigma0`` 0.02–0.5 m and winds
         0–3 m/s: relative error <= 7e-10 with a negligible ``atol``, and <= 4e-4 ppm·m
