@@ -489,7 +489,12 @@ def test_killed_local_worker_is_replaced(tmp_path):
 
 
 def _start_driver(spec: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "gasbench", "sweep", str(spec), "--out", str(out),
+    # Ctrl-C as a terminal sends it: a job started in the background of a shell without
+    # job control (CI under nohup, `cmd &` in a script) inherits SIGINT ignored, and
+    # Python keeps it so; the driver under test gets Python's default handler back.
+    boot = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "sys.argv = ['gasbench', *sys.argv[1:]]; runpy.run_module('gasbench', run_name='__main__')")
+    return subprocess.Popen([sys.executable, "-c", boot, "sweep", str(spec), "--out", str(out),
                              "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True, cwd=REPO)
 
