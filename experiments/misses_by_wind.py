@@ -5,9 +5,9 @@ folder written by ``gasbench run`` (it reads ``run.json``, ``trials.csv`` and
 ``sources.csv``).  A leak's plume "meets a wall" when a point 0.5, 1.0, ... up to
 ``--reach`` metres (default 1.5) straight downwind of it lies in a cell that is not free.
 Those are the leaks whose reading depends most on what the plume model does at walls:
-with ``gas.reflect_walls: false`` the gas that reaches the wall is lost; with the
-shipped ``true`` the leak's own wall reflects it (see ``gasbench/gas.py``).  Compare two
-runs that differ only in that key.
+with ``gas.reflect_walls: false`` the gas that reaches the wall is lost; by default the
+leak's own wall turns a wind into it along the wall and reflects the gas (see
+``gasbench/gas.py``).  Compare two runs that differ only in that key.
 """
 
 from __future__ import annotations

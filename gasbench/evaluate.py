@@ -178,7 +178,7 @@ def field_of(scenario: Scenario, grid: OccupancyGrid, setup: TrialSetup) -> Plum
     return PlumeField(setup.sources, setup.wind, setup.stability, min_wind_speed=g.min_wind_m_s,
                       sigma0=g.sigma0_m, occlusion=grid if g.line_of_sight else None,
                       virtual_source=g.virtual_source, sigma_v=g.sigma_v_m_s,
-                      reflect_walls=g.reflect_walls and g.line_of_sight)
+                      reflect_walls=g.walls_reflect)
 
 
 # -- scoring ----------------------------------------------------------------------------

@@ -73,9 +73,11 @@ every gram and is continuous in the wind direction.  A share that runs into the 
 wall of an inner corner turns out along that wall; a wind into both walls of a corner
 leaves along each with half the gas.  A share turns only if its wall runs on at least
 :data:`MIN_TURNING_WALL_M` beyond the leak; the air flows round a shorter wall (a
-post, a door jamb), and that share keeps the wind.  A wind along the wall or away from
-it is unchanged.  The wind elsewhere stays uniform, so a turned plume goes on straight
-after its wall ends instead of turning back downwind.
+post, a door jamb), and that share keeps the wind: it is not reflected by the face it
+blows into (it would bounce back upwind), and the short wall absorbs what reaches it,
+as any other obstacle does.  A wind along the wall or away from it is unchanged.  The
+wind elsewhere stays uniform, so a turned plume goes on straight after its wall ends
+instead of turning back downwind.
 
 *Reflection.*  Each face is a reflecting plane, by the method of images that already
 gives the ground reflection in ``z``::
@@ -88,13 +90,15 @@ for a plume along the wall that is the exact zero-flux wall, for a wall that out
 the plume; for a plume blowing away from the wall it returns exactly the gas beyond the
 face.  An image term counts only in cells the leak sees, on the free side of all its
 faces, and where the reflection path meets the wall: the line from the leak to the
-mirror of the cell's centre crosses each mirrored face on one of that wall's cells.
-Past the end of a wall or across a doorway nothing reflects, and no gas is counted
-twice.
+mirror of the cell's centre crosses each mirrored face on one of that wall's cells
+(for a corner's double image, the second crossing mirrored back across the first
+face).  Past the end of a wall or across a doorway nothing reflects, and no gas is
+counted twice.  Only plumes that do not blow into a face are reflected by it.
 
 Where a leak's cell has walls on both sides along one axis (a one-cell slot), only the
 nearer face acts, and at equal distance the one the wind blows towards (the lower one
-in a wind along the slot); the other wall absorbs what reaches it.
+in a wind along the slot); the other wall absorbs what reaches it, and in a one-cell
+dead end a corner wind's share runs into it.
 
 Plume meander at low wind (optional, ``sigma_v > 0``)
 -----------------------------------------------------
@@ -135,6 +139,7 @@ import dataclasses
 import itertools
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -146,6 +151,7 @@ __all__ = [
     "MOLAR_VOLUME",
     "PPM_PER_G_M3",
     "STABILITY_CLASSES",
+    "Plume",
     "PlumeField",
     "Source",
     "WallFace",
@@ -458,37 +464,33 @@ class PlumeField:
         self.reflect_walls = bool(reflect_walls)
         if self.reflect_walls and occlusion is None:
             raise GasbenchError("reflect_walls needs an occlusion grid (the walls to reflect from)")
-        faces: list[tuple[WallFace, ...]] = []
-        for i, s in enumerate(self.sources):
-            if not self.reflect_walls or occlusion is None:
-                faces.append(())
-                continue
-            r, c = occlusion.world_to_cell(s.x, s.y)
-            if occlusion.occupied[r, c]:
-                raise GasbenchError(
-                    f"sources[{i}] at ({s.x}, {s.y}) m lies in an occupied cell; reflecting walls need "
-                    "each leak in a free cell (move it off the wall face into the free cell beside it)"
-                )
-            faces.append(_wall_faces(occlusion, s.x, s.y, wind.unit))
-        #: per source, the wall faces that reflect its gas (empty without ``reflect_walls``)
-        self.wall_faces: tuple[tuple[WallFace, ...], ...] = tuple(faces)
-        #: per source, its coherent plumes ``(ux, uy, share)``: the wind's unit vector and 1,
-        #: or, in a wind into the leak's wall, the wall-parallel plumes it splits into
-        self.plumes: tuple[tuple[tuple[float, float, float], ...], ...] = tuple(
-            _wall_plumes(f, wind.unit, _wall_runs(occlusion, f, s.x, s.y) if f and occlusion is not None else {})
-            for f, s in zip(self.wall_faces, self.sources, strict=True)
-        )
+        #: per source, the wall faces that shape its plume (empty without ``reflect_walls``)
+        self.wall_faces: tuple[tuple[WallFace, ...], ...] = ()
+        #: per source, its coherent plumes: the wind and all the gas, or, in a wind into the
+        #: leak's wall, the wall-parallel plumes it splits into
+        self.plumes: tuple[tuple[Plume, ...], ...] = ()
         # Per source, its images (every non-empty subset of its faces, mirrored across
-        # each) and the cells where each one counts.
-        self._images: tuple[tuple[tuple[tuple[WallFace, ...], np.ndarray], ...], ...] = tuple(
-            tuple(
-                (sub, _image_cells(occlusion, lit, f, sub, s.x, s.y))
-                for k in range(1, len(f) + 1)
-                for sub in itertools.combinations(f, k)
-            )
-            if f and occlusion is not None and lit is not None else ()
-            for f, lit, s in zip(self.wall_faces, self._lit or (None,) * len(self.sources), self.sources, strict=True)
-        )
+        # each) with the cells where each one counts.
+        self._images: tuple[tuple[tuple[tuple[WallFace, ...], np.ndarray], ...], ...] = ()
+        for i, s in enumerate(self.sources):
+            faces: tuple[WallFace, ...] = ()
+            plumes = (Plume(*wind.unit, 1.0),)
+            images: tuple[tuple[tuple[WallFace, ...], np.ndarray], ...] = ()
+            if self.reflect_walls and occlusion is not None and self._lit is not None:
+                r, c = occlusion.world_to_cell(s.x, s.y)
+                if occlusion.occupied[r, c]:
+                    raise GasbenchError(
+                        f"sources[{i}] at ({s.x}, {s.y}) m lies in an occupied cell; reflecting walls "
+                        "(gas.reflect_walls) need each leak in a free cell: move it into the free cell "
+                        "beside the wall"
+                    )
+                faces = _wall_faces(occlusion, s.x, s.y, wind.unit)
+                plumes = _wall_plumes(faces, wind.unit, _wall_runs(occlusion, faces, s.x, s.y))
+                images = tuple((sub, _image_cells(occlusion, self._lit[i], faces, sub, s.x, s.y))
+                               for k in range(1, len(faces) + 1) for sub in itertools.combinations(faces, k))
+            self.wall_faces += (faces,)
+            self.plumes += (plumes,)
+            self._images += (images,)
 
     # -- plume kernel -----------------------------------------------------------------
     def _sigmas(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -553,21 +555,34 @@ class PlumeField:
             for k, s in enumerate(self.sources):
                 if s.rate == 0:
                     continue
-                c = self._unit_concentration(k, p)
+                terms = self._terms(k)
+                c = self._unit_concentration(k, p, terms[0][2])
                 if grid is not None and lit is not None:
                     c = np.where(on & lit[k][row, col], c, 0.0)
-                for image, cells in self._images[k]:
-                    c = c + np.where(on & cells[row, col], self._unit_concentration(k, _mirror(p, image)), 0.0)
+                for image, cells, plumes in terms[1:]:
+                    c = c + np.where(on & cells[row, col], self._unit_concentration(k, _mirror(p, image), plumes), 0.0)
                 out[i0 : i0 + chunk] += (s.rate / self.u_eff * PPM_PER_G_M3) * c
         return out
 
-    def _unit_concentration(self, k: int, p: np.ndarray) -> np.ndarray:
-        """``C u_eff / Q`` [1/m²] of source ``k`` alone at points ``p`` ((n, 3) [m]), unoccluded."""
+    def _terms(self, k: int) -> list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]]:
+        """Source ``k``'s terms: ``(image, cells, plumes)``, first the leak itself
+        (``image = ()``, ``cells = None``), then each wall image with the cells where it
+        counts and the plumes it reflects: those that do not blow into its faces (a plume
+        into a short wall passes it by, it does not bounce back upwind)."""
+        terms: list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]] = [((), None, self.plumes[k])]
+        for image, cells in self._images[k]:
+            plumes = tuple(pl for pl in self.plumes[k] if all(_into(f, (pl.ux, pl.uy)) <= 1e-12 for f in image))
+            terms.append((image, cells, plumes))
+        return terms
+
+    def _unit_concentration(self, k: int, p: np.ndarray, plumes: tuple[Plume, ...]) -> np.ndarray:
+        """``C u_eff / Q`` [1/m²] of source ``k``'s ``plumes`` (and random plume) at points
+        ``p`` ((n, 3) [m]), unoccluded."""
         s, fr = self.sources[k], self.random_fraction
         dxs, dys = p[:, 0] - s.x, p[:, 1] - s.y
         c = np.zeros(len(p))
         if fr < 1.0:
-            for ux, uy, share in self.plumes[k]:
+            for ux, uy, share in plumes:
                 c += ((1.0 - fr) * share) * self._unit_plume(dxs * ux + dys * uy, -dxs * uy + dys * ux, p[:, 2], s.z)
         if fr > 0:
             c = c + fr * self._unit_random(np.hypot(dxs, dys), p[:, 2], s.z)
@@ -623,13 +638,13 @@ class PlumeField:
 
         Error bound: ``|error| <= atol * pieces + 1e-8 * integral``, ``pieces`` being the
         number of sources times their terms (times the lit runs per beam under
-        occlusion).  Wall images are integrated by the same rule along the mirrored
-        beam.  Measured
-        against fine composite quadrature on ~13,000 random beams of 0–30 m, many aimed
-        at the sources, for every stability class, ``sigma0`` 0.02–0.5 m and winds
-        0–3 m/s: relative error <= 7e-10 with a negligible ``atol``, and <= 4e-4 ppm·m
-        absolute with the default ``atol = 1e-3`` ppm·m (``tests/test_gas.py`` checks
-        1e-7 and the bound).  Cost: 10–100 plume evaluations per beam and source that
+        occlusion).  Measured against fine composite quadrature on ~13,000 random beams
+        of 0–30 m, many aimed at the sources, for every stability class, ``sigma0``
+        0.02–0.5 m and winds 0–3 m/s: relative error <= 7e-10 with a negligible
+        ``atol``, and <= 4e-4 ppm·m absolute with the default ``atol = 1e-3`` ppm·m
+        (``tests/test_gas.py`` checks 1e-7 and the bound).  Wall images are the same
+        rule along the mirrored beam; with walls, the tests check beams against sampled
+        concentration instead (corner, short wall, meander).  Cost: 10–100 plume evaluations per beam and source that
         meet a plume; beams that miss a plume's support cost only the clipping
         (100,000 beams of 10 m with 4 sources: ~0.35–0.75 s of CPU on one core).
         """
@@ -657,15 +672,16 @@ class PlumeField:
                 beam, t0, t1 = np.arange(n), np.zeros(n), length
             else:
                 beam, t0, t1 = _lit_runs(pieces, self._lit[k])
-            # The real plume along the beam, then each image's: the real plume along the
-            # mirrored beam, over the runs of cells where that image counts.  The faces
-            # lie on grid lines, so the mirror maps the beam's pieces onto whole cells.
-            terms = [(o, d, beam, t0, t1)]
-            for image, cells in self._images[k] if pieces is not None else ():
-                terms.append((_mirror(o, image), _mirror(d, image, direction=True), *_lit_runs(pieces, cells)))
-            for o_, d_, beam_, t0_, t1_ in terms:
+            # The leak's own term along the beam, then each image's: the plume along the
+            # mirrored beam, over the beam's runs of cells where that image counts (the
+            # faces lie on grid lines, so a cell of the beam is wholly on one side).
+            for image, cells, plumes in self._terms(k):
+                o_, d_, beam_, t0_, t1_ = o, d, beam, t0, t1
+                if cells is not None and pieces is not None:
+                    o_, d_ = _mirror(o, image), _mirror(d, image, direction=True)
+                    beam_, t0_, t1_ = _lit_runs(pieces, cells)
                 if fr < 1.0:
-                    for ux, uy, share in self.plumes[k]:
+                    for ux, uy, share in plumes:
                         c = (1.0 - fr) * share * scale
                         out[:, k] += c * self._integrate(s, (ux, uy), o_, d_, beam_, t0_, t1_, n, atol / c)
                 if fr > 0.0:
@@ -887,6 +903,15 @@ def _crossing_marks(
     return hit
 
 
+class Plume(NamedTuple):
+    """One coherent plume of a leak: it blows along the unit vector ``(ux, uy)`` [-] and
+    carries ``share`` [-] of the leak's coherent gas."""
+
+    ux: float
+    uy: float
+    share: float
+
+
 @dataclasses.dataclass(frozen=True)
 class WallFace:
     """An axis-aligned wall face that reflects a leak's gas.
@@ -902,11 +927,11 @@ class WallFace:
     side: int
 
 
-def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, wind: tuple[float, float]) -> tuple[WallFace, ...]:
+def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, unit: tuple[float, float]) -> tuple[WallFace, ...]:
     """The faces between the cell of the point (sx, sy) [m] and its occupied 4-neighbours,
     at most one per axis: with walls on both sides along an axis (a one-cell slot), the
-    nearer face, and at equal distance the one ``wind`` (unit vector) blows towards (the
-    lower one in a wind along the slot)."""
+    nearer face, and at equal distance the one the wind (unit vector ``unit``) blows
+    towards (the lower one in a wind along the slot)."""
     r, c = (int(v) for v in grid.world_to_cell(sx, sy))
     rows, cols = grid.shape
     s = grid.cell_size
@@ -923,84 +948,88 @@ def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, wind: tuple[float, fl
             if abs(gap) > 1e-9 * s:
                 found = [found[0] if gap < 0 else found[1]]
             else:  # the face the wind blows into has its wall on side -side
-                found = [found[1] if wind[axis] > 1e-12 else found[0]]
+                found = [found[1] if unit[axis] > 1e-12 else found[0]]
         faces.extend(found)
     return tuple(faces)
 
 
-def _into(face: WallFace, wind: tuple[float, float]) -> float:
-    """The component [-] of the unit ``wind`` that blows into ``face``'s wall."""
-    return -face.side * wind[face.axis]
+def _into(face: WallFace, unit: tuple[float, float]) -> float:
+    """The component [-] of the unit vector ``unit`` that points into ``face``'s wall."""
+    return -face.side * unit[face.axis]
 
 
 #: A wall turns the wind along it only where it runs on at least this far [m] beyond the
 #: leak; the air flows round a shorter one (a post, a pipe stand, a door jamb).
 MIN_TURNING_WALL_M = 1.0
 
+#: How far [m] each face's wall runs on beyond a leak, for each way along it (+1, -1).
+WallRuns = dict[tuple[WallFace, int], float]
 
-def _wall_runs(grid: OccupancyGrid, faces: tuple[WallFace, ...], sx: float, sy: float) -> dict:
-    """For each face and each way along it (+1, -1): how far [m] its wall runs on beyond
-    the point (sx, sy) [m], over consecutive occupied cells of the wall's layer."""
+
+def _wall_runs(grid: OccupancyGrid, faces: tuple[WallFace, ...], sx: float, sy: float) -> WallRuns:
+    """For each face and each way along it: how far [m] its wall runs on beyond the point
+    (sx, sy) [m], over consecutive occupied cells of the wall's layer."""
     r, c = (int(v) for v in grid.world_to_cell(sx, sy))
     rows, cols = grid.shape
     s = grid.cell_size
-    runs = {}
+    runs: WallRuns = {}
     for f in faces:
         line = round((f.at - grid.origin[f.axis]) / s)
         layer = line - 1 if f.side > 0 else line  # the wall's cells next to the face
         along, pos, size, origin = (r, sy, rows, grid.origin[1]) if f.axis == 0 else (c, sx, cols, grid.origin[0])
-        for sign in (1, -1):
+        for way in (1, -1):
             j = along
-            while 0 <= j + sign < size and (grid.occupied[j + sign, layer] if f.axis == 0
-                                            else grid.occupied[layer, j + sign]):
-                j += sign
-            end = origin + (j + (sign > 0)) * s  # the wall's far edge that way
-            runs[f, sign] = abs(end - pos)
+            while 0 <= j + way < size and (grid.occupied[j + way, layer] if f.axis == 0
+                                           else grid.occupied[layer, j + way]):
+                j += way
+            end = origin + (j + (way > 0)) * s  # the wall's far edge that way
+            runs[f, way] = abs(end - pos)
     return runs
 
 
-def _wall_plumes(faces: tuple[WallFace, ...], wind: tuple[float, float],
-                 runs: dict) -> tuple[tuple[float, float, float], ...]:
-    """A leak's coherent plumes ``(ux, uy, share)`` by the wall-flow rule (module docstring);
-    ``runs`` from :func:`_wall_runs`."""
-    into = [f for f in faces if _into(f, wind) > 0.0]
+def _wall_plumes(faces: tuple[WallFace, ...], unit: tuple[float, float], runs: WallRuns) -> tuple[Plume, ...]:
+    """A leak's coherent plumes in a wind along ``unit`` by the wall-flow rule (module
+    docstring); ``runs`` from :func:`_wall_runs`."""
+    into = [f for f in faces if _into(f, unit) > 0.0]
     if not into:
-        return ((wind[0], wind[1], 1.0),)
+        return (Plume(*unit, 1.0),)
 
     def away(f: WallFace) -> tuple[float, float]:  # along the other wall, away from f
         return (float(f.side), 0.0) if f.axis == 0 else (0.0, float(f.side))
+
+    def runs_on(d: tuple[float, float]) -> bool:  # the wall along d continues far enough
+        along = next(g for g in faces if g.axis == (0 if d[0] == 0.0 else 1))
+        return runs[along, 1 if d[0] + d[1] > 0 else -1] >= MIN_TURNING_WALL_M
 
     if len(into) == 2:  # into an inner corner: out along both walls
         split = [(away(into[1]), 0.5), (away(into[0]), 0.5)]
     else:
         f = into[0]
-        along = wind[1 - f.axis]  # the wind's component along the wall
+        along = unit[1 - f.axis]  # the wind's component along the wall
         t = (0.0, 1.0) if f.axis == 0 else (1.0, 0.0)
         sign = 1.0 if along >= 0 else -1.0
         split = []
-        for direction, share in ((sign, (1.0 + abs(along)) / 2.0), (-sign, (1.0 - abs(along)) / 2.0)):
-            d = (direction * t[0], direction * t[1])
+        for way, share in ((sign, (1.0 + abs(along)) / 2.0), (-sign, (1.0 - abs(along)) / 2.0)):
+            d = (way * t[0], way * t[1])
             if any(g is not f and _into(g, d) > 0.0 for g in faces):
                 d = away(f)  # runs into the corner's other wall: out along it, away from f
             split.append((d, share))
     merged: dict[tuple[float, float], float] = {}
     for d, share in split:
-        # the wall this share runs along (the face across the other axis) must run on
-        runs_along = next(g for g in faces if g.axis == (0 if d[0] == 0.0 else 1))
-        if runs[runs_along, 1 if d[0] + d[1] > 0 else -1] < MIN_TURNING_WALL_M:
-            d = wind  # a short wall: the air flows round it and this share keeps the wind
+        d = d if runs_on(d) else unit  # past a short wall the share keeps the wind
         if share > 0.0:
             merged[d] = merged.get(d, 0.0) + share
-    return tuple((dx, dy, share) for (dx, dy), share in merged.items())
+    return tuple(Plume(dx, dy, share) for (dx, dy), share in merged.items())
 
 
 def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ...],
                  image: tuple[WallFace, ...], sx: float, sy: float) -> np.ndarray:
     """``(rows, cols)`` bool: where the image across ``image`` counts for the leak at
     (sx, sy) [m]: cells the leak sees, on the free side of all its ``faces``, whose
-    reflection path hits the wall: the straight line from the leak to the mirror of the
-    cell's centre crosses each face of ``image`` on one of that wall's cells.  Past the
-    end of a wall, or across a doorway, nothing reflects the gas and the image is 0."""
+    reflection path hits the walls.  The straight line from the leak to the mirror of
+    the cell's centre is the unfolded path; where it crosses a face's plane (a crossing
+    after the first is mirrored back across the face crossed before it) must be one of
+    that wall's cells.  Past the end of a wall, or across a doorway, nothing reflects."""
     rows, cols = grid.shape
     s = grid.cell_size
     rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
@@ -1014,11 +1043,19 @@ def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ..
     for f in image:
         m[f.axis] = 2.0 * f.at - m[f.axis]
     leak = (sx, sy)
+    ts, crossings = [], []
     for f in image:
         a, b = f.axis, 1 - f.axis
         with np.errstate(divide="ignore", invalid="ignore"):  # m[a] = leak[a] only behind the wall
             t = (f.at - leak[a]) / (m[a] - leak[a])
-            cross = leak[b] + t * (m[b] - leak[b])  # where the path meets the face's plane
+            crossings.append(leak[b] + t * (m[b] - leak[b]))  # along the face's plane [m]
+        ts.append(t)
+    if len(image) == 2:  # perpendicular faces: each crossing's coordinate is the other's axis
+        first = ts[0] <= ts[1]
+        crossings[1] = np.where(first, 2.0 * image[0].at - crossings[1], crossings[1])
+        crossings[0] = np.where(first, crossings[0], 2.0 * image[1].at - crossings[0])
+    for f, cross in zip(image, crossings, strict=True):
+        a, b = f.axis, 1 - f.axis
         line = round((f.at - grid.origin[a]) / s)
         layer = line - 1 if f.side > 0 else line
         kf = np.floor((cross - grid.origin[b]) / s)

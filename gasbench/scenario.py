@@ -174,7 +174,13 @@ class GasSpec:
     sigma0_m: float = 0.1            # initial plume spread at the source [m]
     virtual_source: bool = True      # Turner's virtual point source for sigma0 (see gas.PlumeField)
     line_of_sight: bool = True       # zero concentration behind walls (indoor)
-    reflect_walls: bool = True       # a leak's own wall turns the wind and reflects the gas; needs line_of_sight
+    reflect_walls: bool | None = None  # a leak's own wall turns the wind and reflects the gas (null: = line_of_sight)
+
+    @property
+    def walls_reflect(self) -> bool:
+        """Whether a leak's own wall turns the wind and reflects the gas: ``reflect_walls``,
+        or, unset, ``line_of_sight`` (walls reflect wherever they stop the gas)."""
+        return self.line_of_sight if self.reflect_walls is None else self.reflect_walls
     sigma_v_m_s: float = 0.0         # lateral turbulence for AERMOD plume meander [m/s]; 0 = off
 
 
@@ -491,6 +497,9 @@ def _validate(s: Scenario, where: str) -> None:
                 raise _fail(where, "gas.sigma0_m", g.sigma0_m, f"a spread every class of gas.wind.stability "
                             f"reaches, for its virtual point source ({exc})") from None
     _positive(where, "gas.sigma_v_m_s", g.sigma_v_m_s, strict=False)
+    if g.reflect_walls and not g.line_of_sight:
+        raise _fail(where, "gas.reflect_walls", True, "false (or unset) with gas.line_of_sight: false, "
+                    "since walls reflect gas only where they stop it")
     so = s.sensor
     _positive(where, "sensor.background_ppm_m", so.background_ppm_m, strict=False)
     _positive(where, "sensor.noise_std_ppm_m", so.noise_std_ppm_m, strict=False)

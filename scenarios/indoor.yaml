@@ -44,11 +44,10 @@ gas:
   min_wind_m_s: 0.1
   sigma0_m: 0.3                   # jet mixing of a pressurised leak: ~0.2x wide within 1.5 m
   line_of_sight: true             # walls stop the gas
-  # The wall a leak sits on neither absorbs its gas nor lets the wind through: a wind into
-  # it turns along it (split like a jet on a plate), and the face reflects the gas (image
-  # sources; gas.py).  false zeroes the gas behind the face instead: a fifth to two fifths
-  # of it in a wind along the wall, most of it in a wind into the wall.
-  reflect_walls: true
+  # gas.reflect_walls, unset, follows line_of_sight: the wall a leak sits on neither
+  # absorbs its gas nor lets the wind through, so a wind into it turns along it and the
+  # face reflects the gas (gas.py).  false zeroes the gas behind the face instead: a fifth
+  # to two fifths of it in a wind along the wall, most of it in a wind into the wall.
   # Plume meander (AERMOD, gas.py) is off: AERMOD's random plume spreads a share
   # f_r = 2 sv^2 / (u^2 + 2 sv^2) of the gas evenly around the leak, which is right for
   # hour-long averages, but a TDLAS beam is a ~0.3 s snapshot of the instantaneous,

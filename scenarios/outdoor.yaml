@@ -35,7 +35,6 @@ gas:
   min_wind_m_s: 0.3
   sigma0_m: 0.15
   line_of_sight: false            # gas passes between trunks
-  reflect_walls: false            # (walls act only with line_of_sight; none here)
   # Plume meander (AERMOD, gas.py) is off: AERMOD's random plume spreads a share
   # f_r = 2 sv^2 / (u^2 + 2 sv^2) of the gas evenly around the leak, which is right for
   # hour-long averages, but a TDLAS beam is a ~0.3 s snapshot of the instantaneous,

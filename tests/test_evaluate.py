@@ -326,9 +326,15 @@ def test_indoor_leaks_reflect_off_their_walls_and_outdoor_has_none():
         assert field.reflect_walls and all(field.wall_faces)  # every pipe leak sits on a wall
         off = apply_overrides(sc, {"gas.reflect_walls": False})
         assert field_of(off, grid, draw_trial(off, grid, seed, trial_rng(off, seed))).wall_faces == ((),) * 4
+    # unset, the key follows line_of_sight; set true without line of sight, it is refused
     out = load_scenario("outdoor")
+    assert out.gas.reflect_walls is None and not out.gas.walls_reflect and sc.gas.walls_reflect
     grid = out.load_grid()
-    assert not field_of(out, grid, draw_trial(out, grid, 0, trial_rng(out, 0))).reflect_walls  # no line of sight
+    assert not field_of(out, grid, draw_trial(out, grid, 0, trial_rng(out, 0))).reflect_walls
+    assert not apply_overrides(sc, {"gas.line_of_sight": False}).gas.walls_reflect
+    with pytest.raises(GasbenchError, match=r"gas.reflect_walls = True is not allowed; expected false \(or unset\) "
+                                            r"with gas.line_of_sight: false"):
+        apply_overrides(out, {"gas.reflect_walls": True})
 
 
 def test_source_outcomes_take_the_best_covering_beam():

@@ -742,29 +742,37 @@ def test_corner_leak_beams_match_sampled_concentration(sigma_v: float, direction
     np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
 
 
-def test_corner_leak_keeps_its_gas_in_the_corner() -> None:
+@pytest.mark.parametrize("sigma_v", [0.0, 0.3])
+@pytest.mark.parametrize("thin", [False, True])
+def test_corner_leak_keeps_its_gas_in_the_corner(sigma_v: float, thin: bool) -> None:
     # Walls west and south of a 10 m x 10 m room, wind into the corner: the gas leaves
     # along both walls, half each, and the room holds (at any height) what those two
-    # plumes spread over the 20 m x 20 m square of its mirror copies; the absorbing
-    # corner keeps a sliver.
-    occ = np.zeros((21, 21), dtype=bool)
-    occ[0, :] = occ[:, 0] = True
+    # plumes (and the meander's random plume) spread over the 20 m x 20 m square of its
+    # mirror copies, whether the walls are one cell thick with open ground behind or
+    # solid to the map's edge; the absorbing corner keeps a sliver (and, with meander, the
+    # random plume's quarter).
+    occ = np.zeros((31, 31), dtype=bool)
+    if thin:
+        occ[5, 5:] = occ[5:, 5] = True
+    else:
+        occ[:6, :] = occ[:, :6] = True
     grid = OccupancyGrid(occ, np.zeros_like(occ), 0.5)
-    src, wind = Source(0.75, 0.75, 0.3, 0.1), Wind(0.3, -2.5)
-    kw = dict(stability="A", sigma0=0.3, virtual_source=True)
+    src, wind = Source(3.25, 3.25, 0.3, 0.1), Wind(0.3, -2.5)
+    kw = dict(stability="A", sigma0=0.3, virtual_source=True, sigma_v=sigma_v)
     reflect = PlumeField([src], wind, occlusion=grid, reflect_walls=True, **kw)
     assert len(reflect.wall_faces[0]) == 2
     assert sorted(reflect.plumes[0]) == [(0.0, 1.0, 0.5), (1.0, 0.0, 0.5)]
     c = (np.arange(200) + 0.5) * 0.05
-    xx, yy = np.meshgrid(0.5 + c, 0.5 + c)
+    xx, yy = np.meshgrid(3.0 + c, 3.0 + c)
     room = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
-    xx, yy = np.meshgrid(np.r_[0.5 - c[::-1], 0.5 + c], np.r_[0.5 - c[::-1], 0.5 + c])
+    xx, yy = np.meshgrid(np.r_[3.0 - c[::-1], 3.0 + c], np.r_[3.0 - c[::-1], 3.0 + c])
     square = np.c_[xx.ravel(), yy.ravel(), np.full(xx.size, 0.3)]
-    half = Source(src.x, src.y, src.z, src.rate / 2)
+    half = Source(src.x, src.y, src.z, src.rate / 2)  # each exit, with half the random plume
     exits = sum(PlumeField([half], Wind(0.3, a), **kw).concentration(square).sum() for a in (0.0, math.pi / 2))
     in_room = reflect.concentration(room).sum()
     assert in_room == pytest.approx(exits, rel=1e-9)
-    assert PlumeField([src], wind, occlusion=grid, **kw).concentration(room).sum() < 0.2 * in_room
+    absorbed = PlumeField([src], wind, occlusion=grid, **kw).concentration(room).sum()
+    assert absorbed < (0.2 if sigma_v == 0 else 0.3) * in_room  # the random plume keeps its quarter
 
 
 SHORT_WALL_MAP = """
@@ -788,24 +796,28 @@ def test_a_short_wall_reflects_only_where_it_is(direction: float) -> None:
     # east, a machine past the wall's end beyond its line.  An image adds gas at a point
     # only if the reflection path (the line from the leak to the mirror point) meets the
     # wall: past the wall's end it is the plume alone, so nothing is counted twice and
-    # the machine reflects nothing; a wind into the wall turns along it only westwards,
-    # where it runs on for more than a metre.
+    # the machine reflects nothing.  A wind into the wall turns along it only westwards,
+    # where it runs on for more than a metre; the share that keeps the wind eastwards is
+    # not reflected (it passes the wall's end instead of bouncing back upwind).
     grid = from_ascii(SHORT_WALL_MAP, cell_size=0.5)  # wall: y = 1.5-2.0 m, x = 3.5-8.0 m
     src = Source(7.25, 1.25, 0.5, 0.1)
     kw = dict(stability="A", sigma0=0.3, virtual_source=True)
     field = PlumeField([src], Wind(0.4, direction), occlusion=grid, reflect_walls=True, **kw)
     assert field.wall_faces == ((WallFace(1, 1.5, -1),),)
-    if math.sin(direction) > 0:  # into the wall
-        assert all(dx < 0 for dx, dy, _ in field.plumes[0] if (dx, dy) != Wind(0.4, direction).unit)
+    unit = Wind(0.4, direction).unit
+    turned = [pl for pl in field.plumes[0] if (pl.ux, pl.uy) != unit]
+    if unit[1] > 0:  # into the wall: a share turns west, none east
+        assert [(pl.ux, pl.uy) for pl in turned] == [(-1.0, 0.0)]
     plumes = [(Source(src.x, src.y, src.z, src.rate * sh), Wind(0.4, math.atan2(uy, ux)))
               for ux, uy, sh in field.plumes[0]]
+    reflected = [(q, w) for q, w in plumes if w.unit[1] <= 1e-12]  # those not blowing into the face
     rng = np.random.default_rng(21)
     p = np.c_[rng.uniform(0.0, 13.0, 4000), rng.uniform(0.0, 5.5, 4000), rng.uniform(0.0, 1.5, 4000)]
     r, c = grid.world_to_cell(p[:, 0], p[:, 1])
     centre = np.c_[grid.cell_to_world(r, c)]
     m = p * [1, -1, 1] + [0, 3.0, 0]
     real = sum(PlumeField([q], w, occlusion=grid, **kw).concentration(p) for q, w in plumes)
-    image = sum(PlumeField([q], w, **kw).concentration(m) for q, w in plumes)
+    image = sum((PlumeField([q], w, **kw).concentration(m) for q, w in reflected), np.zeros(len(p)))
     # where the line from the leak to the mirrored cell centre crosses y = 1.5
     mx, my = centre[:, 0], 3.0 - centre[:, 1]
     with np.errstate(divide="ignore", invalid="ignore"):  # my = src.y only behind the wall
@@ -813,7 +825,7 @@ def test_a_short_wall_reflects_only_where_it_is(direction: float) -> None:
     counts = field.lit_grids[0][r, c] & (p[:, 1] < 1.5) & (x_cross >= 3.5) & (x_cross < 8.0)
     np.testing.assert_allclose(field.concentration(p), real + np.where(counts, image, 0.0), rtol=1e-12, atol=1e-12)
     past_end = field.lit_grids[0][r, c] & (p[:, 1] < 1.5) & (x_cross >= 8.0) & (image > 1.0)
-    if direction in (0.0, 0.4, -0.6):  # the plume passes the wall's end: the plume alone there
+    if direction in (0.0, -0.6):  # a reflected plume passes the wall's end: the plume alone there
         assert past_end.sum() >= 20
     _, _, got, ref = beams_across_the_wall(field, seed=17)
     np.testing.assert_allclose(got, ref, rtol=1e-3, atol=0.05)
@@ -834,6 +846,9 @@ def test_a_post_does_not_turn_the_wind() -> None:
     field = PlumeField([Source(2.25, 0.75, 0.5, 0.1)], wind, "B", occlusion=grid, reflect_walls=True)
     assert field.wall_faces == ((WallFace(1, 1.0, -1),),)
     assert field.plumes == (((*wind.unit, 1.0),),)
+    # nor bounce it back: upwind of the leak there is no gas, as in the open air
+    o, e = np.array([[1.0, 0.25, 0.5], [1.0, 0.6, 0.5]]), np.array([[3.5, 0.25, 0.5], [3.5, 0.6, 0.5]])
+    assert field.beam_integral(o, e).max() == 0.0
 
 
 def test_wall_faces_pick_the_leaks_own_walls() -> None:
