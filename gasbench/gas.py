@@ -491,6 +491,7 @@ class PlumeField:
             self.wall_faces += (faces,)
             self.plumes += (plumes,)
             self._images += (images,)
+        self._term_lists = tuple(self._build_terms(k) for k in range(len(self.sources)))
 
     # -- plume kernel -----------------------------------------------------------------
     def _sigmas(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -565,6 +566,10 @@ class PlumeField:
         return out
 
     def _terms(self, k: int) -> list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]]:
+        """Source ``k``'s terms (see :meth:`_build_terms`)."""
+        return self._term_lists[k]
+
+    def _build_terms(self, k: int) -> list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]]:
         """Source ``k``'s terms: ``(image, cells, plumes)``, first the leak itself
         (``image = ()``, ``cells = None``), then each wall image with the cells where it
         counts and the plumes it reflects: those that do not blow into its faces (a plume
@@ -644,9 +649,10 @@ class PlumeField:
         ``atol``, and <= 4e-4 ppm·m absolute with the default ``atol = 1e-3`` ppm·m
         (``tests/test_gas.py`` checks 1e-7 and the bound).  Wall images are the same
         rule along the mirrored beam; with walls, the tests check beams against sampled
-        concentration instead (corner, short wall, meander).  Cost: 10–100 plume evaluations per beam and source that
-        meet a plume; beams that miss a plume's support cost only the clipping
-        (100,000 beams of 10 m with 4 sources: ~0.35–0.75 s of CPU on one core).
+        concentration instead (corner, short wall, meander).  Cost: 10–100 plume
+        evaluations per beam and source that meet a plume; beams that miss a plume's
+        support cost only the clipping (100,000 beams of 10 m with 4 sources: ~0.35–0.75
+        s of CPU on one core).
         """
         o = _as_points("origins", origins)
         e = _as_points("ends", ends)
@@ -998,8 +1004,8 @@ def _wall_plumes(faces: tuple[WallFace, ...], unit: tuple[float, float], runs: W
         return (float(f.side), 0.0) if f.axis == 0 else (0.0, float(f.side))
 
     def runs_on(d: tuple[float, float]) -> bool:  # the wall along d continues far enough
-        along = next(g for g in faces if g.axis == (0 if d[0] == 0.0 else 1))
-        return runs[along, 1 if d[0] + d[1] > 0 else -1] >= MIN_TURNING_WALL_M
+        wall = next(g for g in faces if g.axis == (0 if d[0] == 0.0 else 1))
+        return runs[wall, 1 if d[0] + d[1] > 0 else -1] >= MIN_TURNING_WALL_M
 
     if len(into) == 2:  # into an inner corner: out along both walls
         split = [(away(into[1]), 0.5), (away(into[0]), 0.5)]
