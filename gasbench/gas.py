@@ -469,13 +469,16 @@ class PlumeField:
         #: per source, its coherent plumes: the wind and all the gas, or, in a wind into the
         #: leak's wall, the wall-parallel plumes it splits into
         self.plumes: tuple[tuple[Plume, ...], ...] = ()
-        # Per source, its images (every non-empty subset of its faces, mirrored across
-        # each) with the cells where each one counts.
-        self._images: tuple[tuple[tuple[tuple[WallFace, ...], np.ndarray], ...], ...] = ()
+        # Per source, its terms (image, cells, plumes): first the leak itself (image (),
+        # cells None), then each image (every non-empty subset of its faces, mirrored
+        # across each) with the cells where it counts and the plumes it reflects, those
+        # that do not blow into its faces (a plume into a short wall passes it by, it
+        # does not bounce back upwind).
+        self._terms: tuple[tuple[_Term, ...], ...] = ()
         for i, s in enumerate(self.sources):
             faces: tuple[WallFace, ...] = ()
             plumes = (Plume(*wind.unit, 1.0),)
-            images: tuple[tuple[tuple[WallFace, ...], np.ndarray], ...] = ()
+            terms: tuple[_Term, ...] = ()
             if self.reflect_walls and occlusion is not None and self._lit is not None:
                 r, c = occlusion.world_to_cell(s.x, s.y)
                 if occlusion.occupied[r, c]:
@@ -486,12 +489,15 @@ class PlumeField:
                     )
                 faces = _wall_faces(occlusion, s.x, s.y, wind.unit)
                 plumes = _wall_plumes(faces, wind.unit, _wall_runs(occlusion, faces, s.x, s.y))
-                images = tuple((sub, _image_cells(occlusion, self._lit[i], faces, sub, s.x, s.y))
-                               for k in range(1, len(faces) + 1) for sub in itertools.combinations(faces, k))
+                terms = tuple(
+                    (sub, _image_cells(occlusion, self._lit[i], faces, sub, s.x, s.y),
+                     tuple(pl for pl in plumes if all(_into(f, (pl.ux, pl.uy)) <= 1e-12 for f in sub)))
+                    for k in range(1, len(faces) + 1) for sub in itertools.combinations(faces, k)
+                )
             self.wall_faces += (faces,)
             self.plumes += (plumes,)
-            self._images += (images,)
-        self._term_lists = tuple(self._build_terms(k) for k in range(len(self.sources)))
+            own: _Term = ((), None, plumes)
+            self._terms += ((own, *terms),)
 
     # -- plume kernel -----------------------------------------------------------------
     def _sigmas(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -556,7 +562,7 @@ class PlumeField:
             for k, s in enumerate(self.sources):
                 if s.rate == 0:
                     continue
-                terms = self._terms(k)
+                terms = self._terms[k]
                 c = self._unit_concentration(k, p, terms[0][2])
                 if grid is not None and lit is not None:
                     c = np.where(on & lit[k][row, col], c, 0.0)
@@ -564,21 +570,6 @@ class PlumeField:
                     c = c + np.where(on & cells[row, col], self._unit_concentration(k, _mirror(p, image), plumes), 0.0)
                 out[i0 : i0 + chunk] += (s.rate / self.u_eff * PPM_PER_G_M3) * c
         return out
-
-    def _terms(self, k: int) -> list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]]:
-        """Source ``k``'s terms (see :meth:`_build_terms`)."""
-        return self._term_lists[k]
-
-    def _build_terms(self, k: int) -> list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]]:
-        """Source ``k``'s terms: ``(image, cells, plumes)``, first the leak itself
-        (``image = ()``, ``cells = None``), then each wall image with the cells where it
-        counts and the plumes it reflects: those that do not blow into its faces (a plume
-        into a short wall passes it by, it does not bounce back upwind)."""
-        terms: list[tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]] = [((), None, self.plumes[k])]
-        for image, cells in self._images[k]:
-            plumes = tuple(pl for pl in self.plumes[k] if all(_into(f, (pl.ux, pl.uy)) <= 1e-12 for f in image))
-            terms.append((image, cells, plumes))
-        return terms
 
     def _unit_concentration(self, k: int, p: np.ndarray, plumes: tuple[Plume, ...]) -> np.ndarray:
         """``C u_eff / Q`` [1/m²] of source ``k``'s ``plumes`` (and random plume) at points
@@ -681,7 +672,7 @@ class PlumeField:
             # The leak's own term along the beam, then each image's: the plume along the
             # mirrored beam, over the beam's runs of cells where that image counts (the
             # faces lie on grid lines, so a cell of the beam is wholly on one side).
-            for image, cells, plumes in self._terms(k):
+            for image, cells, plumes in self._terms[k]:
                 o_, d_, beam_, t0_, t1_ = o, d, beam, t0, t1
                 if cells is not None and pieces is not None:
                     o_, d_ = _mirror(o, image), _mirror(d, image, direction=True)
@@ -931,6 +922,11 @@ class WallFace:
     axis: int
     at: float
     side: int
+
+
+#: One term of a leak's gas: the faces it is mirrored across (none for the leak itself),
+#: the cells where it counts (None: wherever the leak sees), and the plumes it carries.
+_Term = tuple[tuple[WallFace, ...], np.ndarray | None, tuple[Plume, ...]]
 
 
 def _wall_faces(grid: OccupancyGrid, sx: float, sy: float, unit: tuple[float, float]) -> tuple[WallFace, ...]:
