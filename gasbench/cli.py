@@ -277,7 +277,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = _fresh_dir(Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{stamp}", args.force)
     res = _planning_result(args, scenario)
-    from gasbench.evaluate import draw_trial, placement_cells, trial_rng
+    from gasbench.evaluate import draw_trial, gas_map, placement_cells, trial_rng
 
     places = placement_cells(scenario, res.problem.grid)
     if len(places) == 0:
@@ -334,7 +334,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         src = np.array([[s.x, s.y] for s in setup.sources])
         fig = plot_trial(grid, plan, c.reset_index(drop=True), src,
                          title=f"trial {t} (seed {row['seed']}): {row['detected']}/{row['sources']} detected, "
-                               f"{row['false_positives']} FP, {row['false_negatives']} FN")
+                               f"{row['false_positives']} FP, {row['false_negatives']} FN",
+                         gas=gas_map(scenario, grid, setup), wind=(setup.wind.direction, setup.wind.speed))
         fig.savefig(out / f"trial_{t:02d}.png", dpi=120)
         plt.close(fig)
     fig = plot_summary(trials, confs, scenario.sensor.threshold_ppm_m, sources)

@@ -47,7 +47,7 @@ from gasbench.plan import Plan
 from gasbench.scenario import Scenario
 from gasbench.sensor import TDLAS
 
-__all__ = ["TrialSetup", "TrialResult", "trial_rng", "placement_cells", "draw_sources", "draw_trial",
+__all__ = ["TrialSetup", "TrialResult", "trial_rng", "placement_cells", "draw_sources", "draw_trial", "gas_map",
            "score", "run_trial", "run_trials", "sensor_of", "sweep_options", "source_outcomes", "TrialFrames",
            "TRIAL_COLUMNS", "CONFIG_COLUMNS", "SOURCE_COLUMNS"]
 
@@ -179,6 +179,16 @@ def field_of(scenario: Scenario, grid: OccupancyGrid, setup: TrialSetup) -> Plum
                       sigma0=g.sigma0_m, occlusion=grid if g.line_of_sight else None,
                       virtual_source=g.virtual_source, sigma_v=g.sigma_v_m_s,
                       reflect_walls=g.walls_reflect)
+
+
+def gas_map(scenario: Scenario, grid: OccupancyGrid, setup: TrialSetup) -> np.ndarray:
+    """The trial's methane above ambient [ppm] at the centre of every cell, at the leaks'
+    release height [m]: ``(rows, cols)``, 0 in cells the gas does not reach."""
+    rows, cols = grid.shape
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    x, y = grid.cell_to_world(rr.ravel(), cc.ravel())
+    pts = np.stack([x, y, np.full(x.size, scenario.gas.sources.height_m)], axis=1)
+    return field_of(scenario, grid, setup).concentration(pts).reshape(rows, cols)
 
 
 # -- scoring ----------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection, PatchCollection
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Wedge
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
@@ -26,6 +26,8 @@ FREE = "#ffffff"
 SECTOR = "#3b7dd8"
 TOUR = "#e07b00"
 SOURCE = "#d62728"
+#: Methane [ppm] above ambient below which the trial figures leave a cell blank.
+GAS_FLOOR_PPM = 5.0
 
 
 def new_axes(grid, width: float = 10.0) -> tuple[plt.Figure, plt.Axes]:
@@ -128,17 +130,41 @@ def plot_execution(grid, execution, ax: plt.Axes | None = None, sources: np.ndar
 
 
 def plot_trial(grid, plan, configurations, sources: np.ndarray, ax: plt.Axes | None = None,
-               title: str | None = None) -> plt.Figure:
+               title: str | None = None, gas: np.ndarray | None = None,
+               wind: tuple[float, float] | None = None) -> plt.Figure:
     """Paper Fig. 10: positive configurations (green), false positives (orange), false
-    negatives (purple outline), sources in red.
+    negatives (purple outline), sources in red; optionally the methane under them.
 
     Args:
         configurations: one row per plan step with boolean columns ``positive``,
             ``false_positive``, ``false_negative``.
+        gas: optional ``(rows, cols)`` methane above ambient [ppm] at the cell centres
+            (e.g. :func:`gasbench.evaluate.gas_map`), drawn in blue on a log scale from
+            ``GAS_FLOOR_PPM`` up, with a colour bar.
+        wind: optional ``(direction [rad] the air moves towards, speed [m/s])``, drawn as
+            an arrow in the lower left corner.
     """
     if ax is None:
         _, ax = new_axes(grid)
     plot_grid(grid, ax)
+    if gas is not None:
+        gas = np.asarray(gas, dtype=float)
+        if gas.shape != grid.shape:
+            raise ValueError(f"gas must be one value per grid cell {grid.shape}, got {gas.shape}")
+        top = max(float(gas.max()), GAS_FLOOR_PPM * 10.0)
+        shown = np.ma.masked_less(gas, GAS_FLOOR_PPM)
+        im = ax.imshow(shown, origin="lower", extent=grid.extent, cmap="Blues", alpha=0.75,
+                       norm=LogNorm(GAS_FLOOR_PPM, top), interpolation="nearest", zorder=3)
+        ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ at leak height [ppm]")
+    if wind is not None:
+        direction, speed = wind
+        x0, x1, y0, y1 = grid.extent
+        length = 0.08 * (x1 - x0)
+        ax.annotate("", xy=(x0 + 0.06 * (x1 - x0) + length * math.cos(direction),
+                            y0 + 0.12 * (y1 - y0) + length * math.sin(direction)),
+                    xytext=(x0 + 0.06 * (x1 - x0), y0 + 0.12 * (y1 - y0)),
+                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5), zorder=7)
+        ax.text(x0 + 0.02 * (x1 - x0), y0 + 0.02 * (y1 - y0), f"wind {speed:.2f} m/s", fontsize=8, zorder=7)
     radius = plan.sensing["radius_m"]
     steps = list(plan.steps)
     kinds = [

@@ -270,6 +270,22 @@ def test_trial_and_plan_figures_draw_what_happened(rooms):
     assert by_colour.get("fn", 0) == int(conf["false_negative"].sum())
     dots = [c for c in ax.collections if isinstance(c, PathCollection)]
     assert np.allclose(dots[-1].get_offsets(), src)  # the leaks, where they are
+    # with the trial's gas: the methane map over the sectors, a colour bar, the wind
+    from gasbench.evaluate import gas_map
+    from gasbench.plots import GAS_FLOOR_PPM
+
+    gas = gas_map(s, res.problem.grid, t.setup)
+    grid = res.problem.grid
+    assert gas.shape == grid.shape and (gas[grid.occupied] == 0).all()
+    cx, cy = grid.cell_to_world(*np.indices(grid.shape))
+    for x, y in src:  # gas near every leak, at its own height
+        assert gas[np.hypot(cx - x, cy - y) < 2.0].max() > 10.0
+    fig = plot_trial(grid, plan, conf, src, gas=gas, wind=(t.setup.wind.direction, t.setup.wind.speed))
+    ax = fig.axes[0]
+    (image,) = [im for im in ax.images if isinstance(im.norm, matplotlib.colors.LogNorm)]
+    np.testing.assert_array_equal(image.get_array().mask, gas < GAS_FLOOR_PPM)
+    assert len(fig.axes) == 2 and "ppm" in fig.axes[1].get_ylabel()
+    assert any(t_.get_text().startswith("wind ") for t_ in ax.texts)
     # the plan figure: one sector per configuration, centred on its pose, facing its heading
     ax = plot_plan(res.problem.grid, plan).axes[0]
     (sectors,) = [c for c in ax.collections if isinstance(c, PatchCollection)]
