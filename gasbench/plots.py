@@ -155,16 +155,18 @@ def plot_trial(grid, plan, configurations, sources: np.ndarray, ax: plt.Axes | N
         shown = np.ma.masked_less(gas, GAS_FLOOR_PPM)
         im = ax.imshow(shown, origin="lower", extent=grid.extent, cmap="Blues", alpha=0.75,
                        norm=LogNorm(GAS_FLOOR_PPM, top), interpolation="nearest", zorder=3)
-        ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ at leak height [ppm]")
+        ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ above ambient at leak height [ppm]")
     if wind is not None:
+        # an arrow centred in the lower left corner, with room for it in every direction
         direction, speed = wind
         x0, x1, y0, y1 = grid.extent
-        length = 0.08 * (x1 - x0)
-        ax.annotate("", xy=(x0 + 0.06 * (x1 - x0) + length * math.cos(direction),
-                            y0 + 0.12 * (y1 - y0) + length * math.sin(direction)),
-                    xytext=(x0 + 0.06 * (x1 - x0), y0 + 0.12 * (y1 - y0)),
-                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5), zorder=7)
-        ax.text(x0 + 0.02 * (x1 - x0), y0 + 0.02 * (y1 - y0), f"wind {speed:.2f} m/s", fontsize=8, zorder=7)
+        length = min(0.08 * (x1 - x0), 0.25 * (y1 - y0))
+        cx = x0 + 0.02 * (x1 - x0) + length / 2
+        cy = y0 + 0.03 * (y1 - y0) + length / 2
+        half = (0.5 * length * math.cos(direction), 0.5 * length * math.sin(direction))
+        ax.annotate("", xy=(cx + half[0], cy + half[1]), xytext=(cx - half[0], cy - half[1]),
+                    arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5), zorder=7, annotation_clip=False)
+        ax.text(cx + 0.6 * length, cy, f"wind {speed:.2f} m/s", fontsize=8, va="center", zorder=7)
     radius = plan.sensing["radius_m"]
     steps = list(plan.steps)
     kinds = [

@@ -15,6 +15,7 @@ from gasbench.errors import GasbenchError
 from gasbench.evaluate import (
     coverage_of_sources,
     draw_sources,
+    field_of,
     placement_cells,
     run_trial,
     score,
@@ -280,12 +281,26 @@ def test_trial_and_plan_figures_draw_what_happened(rooms):
     cx, cy = grid.cell_to_world(*np.indices(grid.shape))
     for x, y in src:  # gas near every leak, at its own height
         assert gas[np.hypot(cx - x, cy - y) < 2.0].max() > 10.0
-    fig = plot_trial(grid, plan, conf, src, gas=gas, wind=(t.setup.wind.direction, t.setup.wind.speed))
-    ax = fig.axes[0]
-    (image,) = [im for im in ax.images if isinstance(im.norm, matplotlib.colors.LogNorm)]
-    np.testing.assert_array_equal(image.get_array().mask, gas < GAS_FLOOR_PPM)
-    assert len(fig.axes) == 2 and "ppm" in fig.axes[1].get_ylabel()
-    assert any(t_.get_text().startswith("wind ") for t_ in ax.texts)
+    field = field_of(s, grid, t.setup)  # the map is the trial's field at the leaks' height
+    rows, cols = np.indices(grid.shape)
+    x, y = grid.cell_to_world(rows.ravel(), cols.ravel())
+    at_height = field.concentration(np.c_[x, y, np.full(x.size, s.gas.sources.height_m)]).reshape(grid.shape)
+    np.testing.assert_array_equal(gas, at_height)
+    for direction in (t.setup.wind.direction, 0.0, math.pi / 2, math.pi, 1.5 * math.pi, -2.5):
+        fig = plot_trial(grid, plan, conf, src, gas=gas, wind=(direction, 0.3))
+        fig.canvas.draw()
+        ax = fig.axes[0]
+        (image,) = [im for im in ax.images if isinstance(im.norm, matplotlib.colors.LogNorm)]
+        np.testing.assert_array_equal(image.get_array().mask, gas < GAS_FLOOR_PPM)
+        assert image.origin == "lower" and tuple(image.get_extent()) == tuple(grid.extent)
+        assert len(fig.axes) == 2 and "above ambient" in fig.axes[1].get_ylabel()
+        (arrow,) = [a for a in ax.texts if isinstance(a, matplotlib.text.Annotation)]
+        (hx, hy), (tx, ty) = arrow.xy, arrow.xyann
+        assert math.cos(math.atan2(hy - ty, hx - tx) - direction) > 1 - 1e-9  # towards where the air goes
+        x0, x1, y0, y1 = grid.extent
+        assert all(x0 <= px <= x1 and y0 <= py <= y1 for px, py in ((hx, hy), (tx, ty)))  # drawn inside
+        assert arrow.get_visible() and arrow.arrow_patch is not None and arrow.arrow_patch.get_visible()
+        assert any(t_.get_text() == "wind 0.30 m/s" for t_ in ax.texts)
     # the plan figure: one sector per configuration, centred on its pose, facing its heading
     ax = plot_plan(res.problem.grid, plan).axes[0]
     (sectors,) = [c for c in ax.collections if isinstance(c, PatchCollection)]
