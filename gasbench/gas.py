@@ -960,6 +960,13 @@ def _into(face: WallFace, unit: tuple[float, float]) -> float:
     return -face.side * unit[face.axis]
 
 
+def _face_lines(grid: OccupancyGrid, face: WallFace) -> tuple[int, int]:
+    """``(line, layer)``: the index of the grid line ``face`` lies on, and of the row or
+    column of wall cells just behind it."""
+    line = round((face.at - grid.origin[face.axis]) / grid.cell_size)
+    return line, (line - 1 if face.side > 0 else line)
+
+
 #: A wall turns the wind along it only where it runs on at least this far [m] beyond the
 #: leak; the air flows round a shorter one (a post, a pipe stand, a door jamb).
 MIN_TURNING_WALL_M = 1.0
@@ -976,8 +983,7 @@ def _wall_runs(grid: OccupancyGrid, faces: tuple[WallFace, ...], sx: float, sy: 
     s = grid.cell_size
     runs: WallRuns = {}
     for f in faces:
-        line = round((f.at - grid.origin[f.axis]) / s)
-        layer = line - 1 if f.side > 0 else line  # the wall's cells next to the face
+        _, layer = _face_lines(grid, f)
         along, pos, size, origin = (r, sy, rows, grid.origin[1]) if f.axis == 0 else (c, sx, cols, grid.origin[0])
         for way in (1, -1):
             j = along
@@ -1037,7 +1043,7 @@ def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ..
     rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
     ok = lit.copy()
     for f in faces:
-        line = round((f.at - grid.origin[f.axis]) / s)  # the face's grid line
+        line, _ = _face_lines(grid, f)
         idx = cc if f.axis == 0 else rr
         ok &= (idx >= line) if f.side > 0 else (idx < line)
     px, py = grid.cell_to_world(rr, cc)
@@ -1058,8 +1064,7 @@ def _image_cells(grid: OccupancyGrid, lit: np.ndarray, faces: tuple[WallFace, ..
         crossings[0] = np.where(first, crossings[0], 2.0 * image[1].at - crossings[0])
     for f, cross in zip(image, crossings, strict=True):
         a, b = f.axis, 1 - f.axis
-        line = round((f.at - grid.origin[a]) / s)
-        layer = line - 1 if f.side > 0 else line
+        _, layer = _face_lines(grid, f)
         kf = np.floor((cross - grid.origin[b]) / s)
         size = rows if b == 1 else cols
         on = np.isfinite(kf) & (kf >= 0) & (kf < size)

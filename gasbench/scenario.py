@@ -175,13 +175,13 @@ class GasSpec:
     virtual_source: bool = True      # Turner's virtual point source for sigma0 (see gas.PlumeField)
     line_of_sight: bool = True       # zero concentration behind walls (indoor)
     reflect_walls: bool | None = None  # a leak's own wall turns the wind and reflects the gas (null: = line_of_sight)
+    sigma_v_m_s: float = 0.0         # lateral turbulence for AERMOD plume meander [m/s]; 0 = off
 
     @property
     def walls_reflect(self) -> bool:
         """Whether a leak's own wall turns the wind and reflects the gas: ``reflect_walls``,
         or, unset, ``line_of_sight`` (walls reflect wherever they stop the gas)."""
         return self.line_of_sight if self.reflect_walls is None else self.reflect_walls
-    sigma_v_m_s: float = 0.0         # lateral turbulence for AERMOD plume meander [m/s]; 0 = off
 
 
 @dataclasses.dataclass(frozen=True)
