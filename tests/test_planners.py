@@ -133,6 +133,40 @@ def test_bound_exact_convspp_greedy_order(n, r, fov, seed):
     assert [t["k"] for t in cs.trace] == list(range(1, len(cs.trace) + 1))
 
 
+def test_support_ilp_node_limit_stops_the_proof_and_keeps_a_cover():
+    """conv-SPP's final ILP stops at ``ilp_node_limit`` with its incumbent, a valid cover,
+    and says so; ``None`` proves the support optimum.  Where it stops counts nodes, not
+    seconds, so two runs agree on any machine."""
+    c, cost = problem(20, 15, 180, seed=2)  # a support ILP that needs several nodes
+    proven = conv_spp(c.V, cost, ConvSPPOptions(ilp_node_limit=None))
+    sup = proven.info["support_ilp"]
+    assert proven.info["support_ilp_status"] == "Optimal" and sup["nodes"] > 1
+    assert sup["bound"] == pytest.approx(sup["objective"]) == pytest.approx(proven.objective)
+    cut = conv_spp(c.V, cost, ConvSPPOptions(ilp_node_limit=1))
+    again = conv_spp(c.V, cost, ConvSPPOptions(ilp_node_limit=1))
+    assert cut.info["support_ilp_status"] == "Solution limit reached"
+    assert cut.info["support_ilp"]["nodes"] <= 1
+    assert cut.info["support_ilp"]["bound"] < cut.info["support_ilp"]["objective"]  # not proven
+    assert c.covers_all(cut.selected) and cut.status != CoverStatus.REPAIRED
+    assert cut.objective >= proven.objective
+    assert np.array_equal(cut.selected, again.selected)
+    default = conv_spp(c.V, cost)
+    assert default.info["support_ilp_status"] == "Optimal" and np.array_equal(default.selected, proven.selected)
+
+
+@pytest.mark.parametrize(("option", "value", "allowed"), [
+    ("ilp_node_limit", -1, "None or an integer >= 0"),
+    ("ilp_node_limit", 2.5, "None or an integer >= 0"),
+    ("max_iterations", 0, "an integer >= 1"),
+    ("patience", True, "an integer >= 1"),
+    ("ilp_time_limit", 0.0, "a finite number of seconds > 0"),
+])
+def test_bad_conv_spp_options_are_named(option, value, allowed):
+    V = sp.csr_matrix(np.array([[1, 0], [1, 1]], dtype=bool))
+    with pytest.raises(GasbenchError, match=f"conv-spp option {option}={value!r}; allowed: {allowed}"):
+        plan_cover(V, np.ones(2), "conv-spp", **{option: value})
+
+
 def test_lp_backends_agree():
     c, cost = problem(12, 8, 180, seed=2)
     a = conv_spp(c.V, cost, ConvSPPOptions(backend="highs"))

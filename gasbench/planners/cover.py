@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from gasbench.errors import GasbenchError, InfeasibleError
 from gasbench.planners.greedy import greedy_core as _greedy_core
-from gasbench.planners.lp import ColumnGenerationLP, CvxpyLP, FullHighsLP, RowColumnGenerationLP, solve_ilp
+from gasbench.planners.lp import ColumnGenerationLP, CvxpyLP, FullHighsLP, RowColumnGenerationLP, cover_mip
 from gasbench.planners.reduce import Reduced, reduce_cover
 
 __all__ = [
@@ -117,7 +117,16 @@ class ConvSPPOptions:
         support_target: stop early once the support is at most this many columns.
         backend: LP back end (``highs`` or ``cvxpy``).
         cvxpy_solver: solver name for the cvxpy back end (e.g. ``HIGHS``, ``CLARABEL``).
-        ilp_time_limit: time limit of the final ILP on the support [s].
+        ilp_time_limit: time limit of the final ILP on the support [s], a safety net.
+        ilp_node_limit: branch-and-bound nodes of the final ILP (1000); ``None`` proves
+            the support optimum, as the paper does, up to ``ilp_time_limit``.  The node
+            limit keeps conv-SPP deterministic where a time limit would not be (the
+            result would depend on the machine's speed), and it ends the long proofs:
+            HiGHS finds the support optimum at or near the root and then spends the
+            rest proving it, up to 3867 nodes and 10 s on one 70 x 70 map.  Measured on
+            the 480 maps of ``experiments/fig7.yaml`` (sizes 20-70): 1000 nodes reach
+            the proven support optimum on every one; 100 nodes miss it by one
+            configuration on one map.
         restrict_support: solve the re-weighted LPs (k >= 2) over the columns positive in
             the first LP only (exact first LP, so the lower bound is unchanged).  A
             documented departure from Algorithm 1 for speed: zero columns carry the
@@ -137,8 +146,26 @@ class ConvSPPOptions:
     backend: LPBackend = LPBackend.HIGHS
     cvxpy_solver: str = "HIGHS"
     ilp_time_limit: float = 20.0
+    ilp_node_limit: int | None = 1000
     reduce_rounds: int = 0
     restrict_support: bool = True
+
+    def __post_init__(self) -> None:
+        def need(ok: bool, name: str, allowed: str) -> None:
+            if not ok:
+                raise GasbenchError(f"conv-spp option {name}={getattr(self, name)!r}; allowed: {allowed}")
+
+        def whole(v: object) -> bool:
+            return isinstance(v, int | np.integer) and not isinstance(v, bool)
+
+        need(whole(self.max_iterations) and self.max_iterations >= 1, "max_iterations", "an integer >= 1")
+        need(whole(self.patience) and self.patience >= 1, "patience", "an integer >= 1")
+        need(whole(self.reduce_rounds) and self.reduce_rounds >= 0, "reduce_rounds", "an integer >= 0")
+        need(self.ilp_node_limit is None or (whole(self.ilp_node_limit) and self.ilp_node_limit >= 0),
+             "ilp_node_limit", "None or an integer >= 0")
+        need(isinstance(self.ilp_time_limit, int | float) and not isinstance(self.ilp_time_limit, bool)
+             and self.ilp_time_limit > 0
+             and math.isfinite(self.ilp_time_limit), "ilp_time_limit", "a finite number of seconds > 0")
 
 
 def epsilon(k: int) -> float:
@@ -203,16 +230,19 @@ def _make_lp(A: sp.csc_matrix, cost: np.ndarray, options: ConvSPPOptions, rows: 
     raise GasbenchError(f"unknown LP backend {options.backend!r}; allowed: {', '.join(LPBackend)}")
 
 
-def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray,
-                 time_limit: float) -> tuple[np.ndarray, str, dict[str, int]]:
+def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray, time_limit: float,
+                 node_limit: int | None = None) -> tuple[np.ndarray, str, dict[str, Any]]:
     """Eq. 1 on the support: columns ``fix`` forced in, the rest reduced exactly, then HiGHS.
 
     With a hundred columns left most of the thousands of rows are implied by others, so
     the exact reductions shrink the ILP several-fold before branch and bound.  Measured
     on a 70 x 70 map (r = 30): 4410 rows and a 100-column support with 29 fixed leave
     308 x 71, proven optimal in 0.6 s; before this step the support ILP of that map ran
-    into its 20 s limit.  Returns (chosen column indices of A, HiGHS status, sizes); no
-    columns when the support misses a cell or HiGHS found no solution.
+    into its 20 s limit.  Returns (chosen column indices of A, HiGHS status, details:
+    reduced rows and cols, nodes, and the support ILP's bound and objective in ``cost``'s
+    units); no columns when the support misses a cell or HiGHS found no solution.  At
+    the time or node limit the incumbent is returned (status ``Time limit reached`` or
+    ``Solution limit reached``); it starts from greedy, so it is a cover of the support.
     """
     A = sp.csc_matrix(A)
     if A.shape[1] == 0 or (np.diff(A.tocsr().indptr) == 0).any():
@@ -220,19 +250,26 @@ def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray,
     covered = (np.asarray(A[:, fix].sum(axis=1)).ravel() > 0) if fix.size else np.zeros(A.shape[0], bool)
     rest = np.setdiff1d(np.arange(A.shape[1]), fix)
     if covered.all():
-        return np.sort(fix).astype(np.int64), "Optimal", {"rows": 0, "cols": 0}
+        obj = _objective(cost, fix)
+        return np.sort(fix).astype(np.int64), "Optimal", {"rows": 0, "cols": 0, "nodes": 0, "bound": obj,
+                                                          "objective": obj}
     red = reduce_cover(A[~covered][:, rest], cost[rest], max_rounds=10)
-    sizes = {"rows": int(red.A.shape[0]), "cols": int(red.A.shape[1])}
+    details: dict[str, Any] = {"rows": int(red.A.shape[0]), "cols": int(red.A.shape[1]), "nodes": 0}
     chosen = [fix, rest[red.fixed]]
     status = "Optimal"
+    base = _objective(cost, fix) + red.fixed_cost
+    bound = objective = base
     if red.A.shape[0]:
         start = np.zeros(red.A.shape[1])
         start[_greedy_core(red.A.T.tocsr(), red.cost, np.zeros(red.A.shape[0], dtype=bool))] = 1.0
-        xs, _, _, status = solve_ilp(red.A, red.cost, time_limit, start=start)
-        if status not in ("Optimal", "Time limit reached"):
-            return np.zeros(0, dtype=np.int64), status, sizes
+        xs, obj, bd, status, nodes = cover_mip(red.A, red.cost, time_limit, start=start, node_limit=node_limit)
+        details["nodes"] = nodes
+        if xs is None or status not in ("Optimal", "Time limit reached", "Solution limit reached"):
+            return np.zeros(0, dtype=np.int64), status, details
         chosen.append(rest[red.cols[xs > 0.5]])
-    return np.unique(np.concatenate(chosen)).astype(np.int64), status, sizes
+        bound, objective = base + max(bd, 0.0), base + obj
+    details.update(bound=bound, objective=objective)
+    return np.unique(np.concatenate(chosen)).astype(np.int64), status, details
 
 
 def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPPOptions()) -> Cover:
@@ -310,7 +347,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     info["fixed_by_lp"] = int(fix.size)
     status = CoverStatus.FEASIBLE
     chosen, info["support_ilp_status"], info["support_ilp"] = _support_ilp(
-        red.A[:, support_idx], red.cost[support_idx], fix, options.ilp_time_limit)
+        red.A[:, support_idx], red.cost[support_idx], fix, options.ilp_time_limit, options.ilp_node_limit)
     chosen = red.cols[support_idx[chosen]]
     selected = np.union1d(red.fixed, chosen).astype(np.int64)
     selected, repaired = _repair(V, cost, selected)

@@ -83,8 +83,12 @@ def run_lp(h: Any) -> None:
 
 def cover_mip(A: sp.csc_matrix, cost: np.ndarray, time_limit: float, mip_gap: float = 0.0,
               abs_gap: float = 0.0, start: np.ndarray | None = None, fixed_ones: np.ndarray | None = None,
-              threads: int = 1) -> tuple[np.ndarray | None, float, float, str, int]:
+              threads: int = 1, node_limit: int | None = None) -> tuple[np.ndarray | None, float, float, str, int]:
     """HiGHS on the cover ILP (A, cost) [time limit in s].
+
+    ``node_limit`` caps the branch-and-bound nodes (HiGHS's ``mip_max_nodes``): unlike
+    the time limit, where it stops does not depend on the machine's speed.  HiGHS
+    reports a reached node limit as ``Solution limit reached``.
 
     Returns (x or None if no solution, objective, dual bound, HiGHS status, nodes).
     """
@@ -93,6 +97,8 @@ def cover_mip(A: sp.csc_matrix, cost: np.ndarray, time_limit: float, mip_gap: fl
     h = highs(max(time_limit, 0.01), threads)
     h.setOptionValue("mip_rel_gap", float(mip_gap))
     h.setOptionValue("mip_abs_gap", float(abs_gap))
+    if node_limit is not None:
+        h.setOptionValue("mip_max_nodes", int(node_limit))
     pass_cover_model(h, A, cost, integer=True)
     if fixed_ones is not None and fixed_ones.size:
         h.changeColsBounds(fixed_ones.size, fixed_ones.astype(np.int32), np.ones(fixed_ones.size),
