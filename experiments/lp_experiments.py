@@ -3,6 +3,7 @@
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
 build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds; INSTANCE is
 indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
+``node-limits SIZE...`` takes map sizes instead and runs fig7's maps of those sizes.
 """
 
 from __future__ import annotations
@@ -252,8 +253,50 @@ def rounds(name: str) -> None:
           f"of {total:.2f}s", flush=True)
 
 
+def node_limits(size: str, limits: tuple[int, ...] = (1, 10, 100, 1000)) -> None:
+    """conv-SPP's support ILP at node limits against its proven optimum, on the maps of
+    experiments/fig7.yaml of one size (r in {15, 30}, φ in {180°, 90°}, seeds 0-9): per
+    map the nodes and seconds of the proof, and which limits end above the optimum."""
+    import gasbench.planners.cover as cover
+    from gasbench.candidates import SensorGeometry, build_candidates
+    from gasbench.grid import random_map
+
+    real = cover._support_ilp
+    seen: list[tuple] = []
+
+    def spy(A, cost, fix, time_limit, node_limit=None):
+        seen.append((A, cost, fix, time_limit))
+        return real(A, cost, fix, time_limit, node_limit)
+
+    n = int(size)
+    worse = dict.fromkeys(limits, 0)
+    cover._support_ilp = spy
+    try:
+        for r in (15, 30):
+            for fov in (180, 90):
+                for seed in range(10):
+                    seen.clear()
+                    V = build_candidates(random_map(n, 0.1, seed=seed), SensorGeometry(4, r, math.radians(fov))).V
+                    cover.conv_spp(V, np.ones(V.shape[1]), cover.ConvSPPOptions(ilp_node_limit=None))
+                    A, cost, fix, tl = seen[0]
+                    t = time.perf_counter()
+                    _, status, proof = real(A, cost, fix, tl, None)
+                    seconds = time.perf_counter() - t
+                    above = [lim for lim in limits if real(A, cost, fix, tl, lim)[2]["objective"]
+                             > proof["objective"] + 1e-6]
+                    for lim in above:
+                        worse[lim] += 1
+                    print(f"{n}x{n} r={r} fov={fov} seed={seed}: support ILP {proof.get('rows', 0)} x "
+                          f"{proof.get('cols', 0)}, {status}, {proof.get('nodes', 0)} nodes, {seconds:.2f}s; "
+                          f"limits above the optimum: {above}", flush=True)
+    finally:
+        cover._support_ilp = real
+    print(f"{n}x{n}: maps whose support ILP ends above its optimum, per node limit: {worse}", flush=True)
+
+
 COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
-            "near-seeds": near_seeds, "phases": phases, "rounds": rounds}
+            "near-seeds": near_seeds, "phases": phases, "rounds": rounds,
+            "node-limits": node_limits}
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "bench":
