@@ -1,7 +1,7 @@
 """Scratch measurements for the conv-SPP LP back ends (not part of the library).
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
-build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds; INSTANCE is
+build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds, node-ab; INSTANCE is
 indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
 ``node-limits SIZE...`` takes map sizes instead and runs fig7's maps of those sizes.
 """
@@ -294,9 +294,23 @@ def node_limits(size: str, limits: tuple[int, ...] = (1, 10, 100, 1000)) -> None
     print(f"{n}x{n}: maps whose support ILP ends above its optimum, per node limit: {worse}", flush=True)
 
 
+def node_ab(name: str) -> None:
+    """conv-SPP with the support ILP proven (``ilp_node_limit=None``) against the default
+    node limit, in one process, alternating which runs first [s]."""
+    from gasbench.planners.cover import ConvSPPOptions, conv_spp
+
+    A, cost, _, _ = instance(name)
+    order = (None, 1000) if sum(map(ord, name)) % 2 == 0 else (1000, None)
+    for limit in order:
+        c = conv_spp(A, cost, ConvSPPOptions(ilp_node_limit=limit))
+        print(f"{name} node limit {limit}: {c.n_selected} selected, support ILP {c.info['support_ilp']['nodes']} "
+              f"nodes ({c.info['support_ilp_status']}), ILP {c.timings['ilp']:.2f}s, total {c.timings['total']:.2f}s",
+              flush=True)
+
+
 COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
             "near-seeds": near_seeds, "phases": phases, "rounds": rounds,
-            "node-limits": node_limits}
+            "node-limits": node_limits, "node-ab": node_ab}
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "bench":
