@@ -154,6 +154,24 @@ def test_support_ilp_node_limit_stops_the_proof_and_keeps_a_cover():
     assert default.info["support_ilp_status"] == "Optimal" and np.array_equal(default.selected, proven.selected)
 
 
+@pytest.mark.parametrize(("n", "r", "fov", "seed"), [(20, 15, 180, 5), (20, 30, 90, 3)])
+def test_conv_spp_does_not_depend_on_the_unit_of_time(n, r, fov, seed):
+    """Sensing times in seconds (18 s per configuration, as a 180° sweep at 10°/s) or in
+    units of one configuration are the same problem and give the same plan.  Before the
+    solvers saw normalised costs, map (20, 15, 180°, 5) gave 8 configurations in
+    seconds and 9 in units: HiGHS's absolute tolerances broke the LPs' ties otherwise."""
+    c, _ = problem(n, r, fov, seed)
+    unit = conv_spp(c.V, np.ones(c.n))
+    for t in (18.0, 9.0, 1e-3, 1e4):
+        timed = conv_spp(c.V, np.full(c.n, t))
+        assert np.array_equal(timed.selected, unit.selected), t
+        assert timed.objective == pytest.approx(t * unit.objective)
+        assert timed.lower_bound == pytest.approx(t * unit.lower_bound)
+        assert timed.status == unit.status
+        assert timed.info["support_ilp"]["objective"] == pytest.approx(t * unit.info["support_ilp"]["objective"])
+        assert [k["lp_objective"] for k in timed.trace] == pytest.approx([t * k["lp_objective"] for k in unit.trace])
+
+
 @pytest.mark.parametrize(("option", "value", "allowed"), [
     ("ilp_node_limit", -1, "None or an integer >= 0"),
     ("ilp_node_limit", 2.5, "None or an integer >= 0"),

@@ -281,13 +281,19 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
        {i : x_i > τ} keeps shrinking (patience), up to the iteration cap;
     3. solve Eq. 1 on the support, with columns at x >= fix_threshold fixed to 1.
 
-    The first LP's objective is a lower bound on the optimum.
+    The first LP's objective is a lower bound on the optimum.  The LPs and the ILP see
+    the costs divided by the dearest one, so the result does not depend on the unit of
+    time: HiGHS's tolerances are absolute, and in seconds (18 s per configuration) the
+    LPs broke ties between their optima otherwise than in units of one configuration
+    (conv-SPP picked 9 configurations where it picked 8, on one 20 x 20 map).
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     V = sp.csr_matrix(V)
     cost = _costs(V, cost)
-    red = _reduce(V, cost, options.reduce_rounds)
+    top = float(cost.max()) if cost.size else 0.0
+    scale = top if top > 0 else 1.0  # [s] per unit of the costs the solvers see
+    red = _reduce(V, cost / scale, options.reduce_rounds)
     timings["reduce"] = time.perf_counter() - t0
     info: dict[str, Any] = {"reduced_rows": red.A.shape[0], "reduced_cols": red.A.shape[1],
                             "fixed_by_reduction": int(red.fixed.size), "backend": str(options.backend)}
@@ -315,10 +321,10 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
         support = int((x > options.tau).sum())
         lp_obj = float(red.cost @ x)
         if k == 1:
-            lower_bound = red.fixed_cost + float(red.cost @ x)
+            lower_bound = scale * (red.fixed_cost + lp_obj)
         eps = epsilon(k)
-        trace.append({"k": k, "eps": eps, "lp_objective": red.fixed_cost + lp_obj,
-                      "weighted_objective": float((W * red.cost) @ x), "support": support,
+        trace.append({"k": k, "eps": eps, "lp_objective": scale * (red.fixed_cost + lp_obj),
+                      "weighted_objective": scale * float((W * red.cost) @ x), "support": support,
                       "seconds": time.perf_counter() - ts})
         W = eps / (x + eps)
         if options.restrict_support and k == 1:
@@ -349,6 +355,9 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     status = CoverStatus.FEASIBLE
     chosen, info["support_ilp_status"], info["support_ilp"] = _support_ilp(
         red.A[:, support_idx], red.cost[support_idx], fix, options.ilp_time_limit, options.ilp_node_limit)
+    for key in ("bound", "objective"):  # in the solvers' units: back to seconds
+        if key in info["support_ilp"]:
+            info["support_ilp"][key] *= scale
     chosen = red.cols[support_idx[chosen]]
     selected = np.union1d(red.fixed, chosen).astype(np.int64)
     selected, repaired = _repair(V, cost, selected)
