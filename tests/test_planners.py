@@ -343,6 +343,21 @@ def test_ilp_tour_matches_held_karp():
     assert tour_cost(D, order) == pytest.approx(cost)
 
 
+def test_exact_tour_proves_long_tours_exactly():
+    """Tour times of ~1e4 s over a narrow range: HiGHS's default 1e-4 relative gap would
+    stop a few seconds above the optimum and call it optimal, with that as the bound."""
+    from gasbench.planners.tour import _held_karp
+
+    rng = np.random.default_rng(5)
+    for _ in range(3):  # with the default gap the 2nd and 3rd were 8.3 s and 12.5 s off
+        D = rng.uniform(1e4, 1e4 + 50, (15, 15))
+        np.fill_diagonal(D, 0.0)
+        _, hk_cost = _held_karp(D)
+        ex = exact_tour(D, time_limit=120)  # 14 configurations: the ILP, not Held-Karp
+        assert ex.optimal and ex.cost == pytest.approx(hk_cost, abs=1e-6)
+        assert ex.lower_bound <= hk_cost + 1e-6
+
+
 def test_improve_tour_ends_at_a_local_optimum():
     D = random_D(60, 4)
     once = improve_tour(D, list(range(60)))  # a poor start needs hundreds of moves

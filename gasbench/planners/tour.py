@@ -205,6 +205,10 @@ def _ilp_tour(D: np.ndarray, time_limit: float, start: list[int]) -> tuple[list[
     from gasbench.planners.lp import highs
 
     h = highs()
+    # HiGHS stops at a relative gap of 1e-4 by default and calls that optimal; tour times
+    # of ~1e4 s would then be "optimal" up to a second.  Prove them (to 1e-6 s).
+    h.setOptionValue("mip_rel_gap", 0.0)
+    h.setOptionValue("mip_abs_gap", 1e-6)
     m = len(arcs)
     inf = highspy.kHighsInf
     h.addCols(m, np.array([D[i, j] for i, j in arcs], float), np.zeros(m), np.ones(m), 0,
