@@ -315,6 +315,12 @@ def test_execute_refuses_poses_off_the_free_cells_and_path_jumps_before_the_miss
         "teleport": (_with_step(plan, 1, path=((3, 1, 0), (3, 4, 0), (3, 4, 3), (3, 4, 2))),
                      "steps[1].path[1]: plan path step (3, 1, 0) -> (3, 4, 0) is not a forward move"),
         "not_at_step": (_with_step(plan, 0, path=s0.path[:-1]), "steps[0].path[3] = (3, 1, 1) is not (3, 1, 0)"),
+        # with 12 headings, heading 1 (30°) has no forward move (the pose graph has none)
+        "off_lattice": (dataclasses.replace(_with_step(plan, 0, row=1, col=2, heading=1,
+                                                       path=((1, 1, 0), (1, 1, 1), (1, 2, 1))),
+                                            sensing={**plan.sensing, "n_headings": 12}),
+                        "steps[0].path[2]: plan path step (1, 1, 1) -> (1, 2, 1) moves along heading 1 (30°), off "
+                        "the 45° lattice"),
         "empty": (_with_step(plan, 2, path=()), "steps[2].path is empty"),
         "no_return": (dataclasses.replace(plan, return_path=plan.return_path[:-2]),
                       "return_path[12] = (2, 1, 3) is not (1, 1, 0) (the start pose)"),

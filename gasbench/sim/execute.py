@@ -80,6 +80,9 @@ def _edge_time(a: tuple[int, int, int], b: tuple[int, int, int], plan: Plan) -> 
         return float(plan.motion["rotate_time_s"])
     if h0 != h1:
         raise GasbenchError(f"plan path moves and turns at once from {a} to {b}")
+    if abs(8 * h0 / H - round(8 * h0 / H)) > 1e-9:  # as motion.build_pose_graph
+        raise GasbenchError(f"plan path step {a} -> {b} moves along heading {h0} ({360 * h0 / H:g}°), "
+                            "off the 45° lattice; the robot moves only along headings that are multiples of 45°")
     theta = 2 * math.pi * h0 / H
     dr, dc = r1 - r0, c1 - c0
     if (dr, dc) != (round(math.sin(theta)), round(math.cos(theta))) or max(abs(dr), abs(dc)) != 1:
