@@ -41,6 +41,7 @@ then checks the poses against the grid it runs on (free cells, connected paths).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import numbers
@@ -169,6 +170,7 @@ class Plan:
             v.keys("totals", totals, ("travel_time_s", "sensing_time_s", "mission_time_s"))
             for key, value in totals.items():
                 v.number(f"totals.{key}", value, low=0.0, unit="s")
+        v.consistent(d, steps, return_path, return_time)
         if not isinstance(d["bounds"], dict):
             raise v.fail("bounds", d["bounds"], "a JSON object (the planners' bounds)")
         v.keys("timings", d["timings"], ())
@@ -346,6 +348,50 @@ class _Validator:
         if not (isinstance(value, list | tuple) and value):
             raise self.fail(key, value, "a non-empty list of poses [row, col, heading]")
         return tuple(self.pose(f"{key}[{k}]", p, n_headings, shape) for k, p in enumerate(value))
+
+    def consistent(self, d: dict[str, Any], steps: tuple[Step, ...], return_path: tuple[tuple[int, int, int], ...],
+                   return_time: float) -> None:
+        """The fields a plan repeats agree with what they repeat: each step's pose in the
+        world frame with its cell and heading, its candidate with its heading, its sensor
+        settings with ``sensing``, its travel time with its path (t_r per rotation, t_c per
+        move, √2 t_c diagonally), its arrival with the clock, and ``totals`` with the steps."""
+        se, mo, g = d["sensing"], d["motion"], d["grid"]
+        H, size, (ox, oy) = se["n_headings"], g["cell_size"], g["origin"]
+
+        def same(a: float, b: float) -> bool:
+            return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-6)
+
+        def walked(path: tuple[tuple[int, int, int], ...]) -> float:
+            return sum(mo["rotate_time_s"] if (r0, c0) == (r1, c1) else mo["move_time_s"] * math.hypot(r1 - r0, c1 - c0)
+                       for (r0, c0, _), (r1, c1, _) in itertools.pairwise(path))
+
+        def check(key: str, value: float, expected: float, why: str) -> None:
+            if not same(value, expected):
+                raise self.fail(key, value, f"{expected:.10g} ({why})")
+
+        clock = 0.0
+        for i, st in enumerate(steps):
+            key = f"steps[{i}]"
+            if st.candidate % H != st.heading:
+                raise self.fail(f"{key}.candidate", st.candidate, f"a candidate of heading {st.heading}: "
+                                f"free-cell index x n_headings + heading, so candidate % {H} = {st.heading}")
+            check(f"{key}.x", st.x, ox + (st.col + 0.5) * size, f"the centre of column {st.col} [m]")
+            check(f"{key}.y", st.y, oy + (st.row + 0.5) * size, f"the centre of row {st.row} [m]")
+            check(f"{key}.yaw", st.yaw, 2 * math.pi * st.heading / H, f"heading {st.heading} of {H} [rad]")
+            for name in ("fov_rad", "radius_m", "sensing_time_s"):
+                check(f"{key}.{name}", getattr(st, name), se[name], f"sensing.{name}")
+            check(f"{key}.travel_time_s", st.travel_time_s, walked(st.path), f"the time of {key}.path [s]")
+            clock += st.travel_time_s
+            check(f"{key}.arrival_s", st.arrival_s, clock, "the mission clock: the travel and sensing before [s]")
+            clock += st.sensing_time_s
+        check("return_time_s", return_time, walked(return_path), "the time of return_path [s]")
+        totals = d.get("totals", {})
+        travel = sum(st.travel_time_s for st in steps) + return_time
+        sensing = sum(st.sensing_time_s for st in steps)
+        for name, expected in (("travel_time_s", travel), ("sensing_time_s", sensing),
+                               ("mission_time_s", travel + sensing)):
+            if name in totals:
+                check(f"totals.{name}", totals[name], expected, "the sum over the steps [s]")
 
     def step(self, i: int, s: Any, n_headings: int, shape: tuple[int, int]) -> Step:
         key = f"steps[{i}]"

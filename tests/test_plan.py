@@ -228,6 +228,21 @@ BAD_PLANS = {  # the reviewer's tampered plans (and more): change -> text the er
     "timings": (_set("timings.cover", "fast"), 'timings.cover = "fast"'),
     "bounds": (_set("bounds", []), "bounds = [] is not allowed"),
     "top_typo": (_set("step", []), "unknown key 'step' (did you mean 'steps'?)"),
+    # fields that repeat others must agree with them (execute uses the others)
+    "candidate_heading": (_set("steps.0.candidate", 1),
+        "steps[0].candidate = 1 is not allowed; expected a candidate of heading 0"),
+    "step_x_elsewhere": (_set("steps.0.x", 99.0),
+        "steps[0].x = 99.0 is not allowed; expected 1.5 (the centre of column 1 [m])"),
+    "step_yaw_other": (_set("steps.0.yaw", 3.0), "steps[0].yaw = 3.0 is not allowed; expected 0 (heading 0 of 4"),
+    "step_ts_other": (_set("steps.0.sensing_time_s", 1000), "steps[0].sensing_time_s = 1000 is not allowed; "
+                      "expected 9 (sensing.sensing_time_s)"),
+    "step_radius_other": (_set("steps.1.radius_m", 0.123), "steps[1].radius_m = 0.123 is not allowed; expected"),
+    "step_fov_other": (_set("steps.1.fov_rad", 0.5), "steps[1].fov_rad = 0.5 is not allowed; expected"),
+    "travel_other": (_set("steps.0.travel_time_s", 500), "steps[0].travel_time_s = 500 is not allowed; expected 6 "
+                     "(the time of steps[0].path [s])"),
+    "arrival_other": (_set("steps.1.arrival_s", 0), "steps[1].arrival_s = 0 is not allowed; expected"),
+    "return_other": (_set("return_time_s", 1e6), "return_time_s = 1000000.0 is not allowed; expected"),
+    "totals_other": (_set("totals.mission_time_s", 0), "totals.mission_time_s = 0 is not allowed; expected"),
 }
 
 
@@ -260,10 +275,20 @@ def test_plans_at_any_valid_scenario_limit_load(rooms):
     # the plan file has no caps of its own: whatever a valid scenario plans, simulate loads
     # (a radius beyond the sensor's range is refused by execute, against the scenario)
     data = json.loads(json.dumps(rooms.plan.to_dict()))
-    data["sensing"]["n_headings"] = 3604
+    H = data["sensing"]["n_headings"]
+    data["sensing"]["n_headings"] = 3604  # every heading h of H becomes h * 3604 / H, at the same angle
     data["sensing"]["radius_m"] = 150.0
+    data["start"]["heading"] *= 3604 // H
+
+    def finer(path):
+        return [[r, c, h * 3604 // H] for r, c, h in path]
+
     for step in data["steps"]:
         step["radius_m"] = 150.0
+        step["heading"] *= 3604 // H
+        step["candidate"] = step["candidate"] // H * 3604 + step["heading"]
+        step["path"] = finer(step["path"])
+    data["return_path"] = finer(data["return_path"])
     back = Plan.from_dict(data)
     assert back.sensing["n_headings"] == 3604 and back.sensing["radius_m"] == 150.0
 
