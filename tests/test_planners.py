@@ -173,16 +173,55 @@ def test_conv_spp_does_not_depend_on_the_unit_of_time(n, r, fov, seed):
 
 
 @pytest.mark.parametrize(("option", "value", "allowed"), [
-    ("ilp_node_limit", -1, "None or an integer >= 0"),
-    ("ilp_node_limit", 2.5, "None or an integer >= 0"),
+    ("ilp_node_limit", -1, "None or an integer in [0, 2147483647]"),
+    ("ilp_node_limit", 2.5, "None or an integer in [0, 2147483647]"),
+    ("ilp_node_limit", 2**31, "None or an integer in [0, 2147483647]"),
     ("max_iterations", 0, "an integer >= 1"),
     ("patience", True, "an integer >= 1"),
-    ("ilp_time_limit", 0.0, "a finite number of seconds > 0"),
+    ("support_target", "x", "an integer >= 0"),
+    ("tau", float("nan"), "a number in (0, 1)"),
+    ("tau", 2.0, "a number in (0, 1)"),
+    ("fix_threshold", "x", "None or a number in (0, 1]"),
+    ("ilp_time_limit", 0.0, "a number of seconds > 0 (inf for none)"),
+    ("cvxpy_solver", None, "a cvxpy solver name"),
 ])
 def test_bad_conv_spp_options_are_named(option, value, allowed):
     V = sp.csr_matrix(np.array([[1, 0], [1, 1]], dtype=bool))
-    with pytest.raises(GasbenchError, match=f"conv-spp option {option}={value!r}; allowed: {allowed}"):
+    with pytest.raises(GasbenchError) as info:
         plan_cover(V, np.ones(2), "conv-spp", **{option: value})
+    assert str(info.value).startswith(f"conv-spp option {option}={value!r}; allowed: {allowed}"), str(info.value)
+
+
+def test_good_conv_spp_options_are_taken():
+    assert ConvSPPOptions().ilp_node_limit == 1000
+    V = sp.csr_matrix(np.array([[1, 0], [1, 1]], dtype=bool))
+    for kw in ({"ilp_node_limit": None}, {"ilp_node_limit": 0}, {"ilp_node_limit": np.int64(5)},
+               {"ilp_time_limit": np.float32(5)}, {"ilp_time_limit": math.inf}, {"max_iterations": np.int32(3)},
+               {"fix_threshold": None}, {"tau": 0.5}):
+        assert plan_cover(V, np.ones(2), "conv-spp", **kw).selected.tolist() == [0], kw  # sees both cells
+
+
+def test_support_ilp_counts_fixed_and_reduced_columns_in_its_objective():
+    """Column 0 is forced in; column 1 is the only one seeing cell 2, so the reductions fix
+    it; of the rest, column 4 (1.5 s) beats 2 + 3 (2 s).  Objective and bound are in the
+    costs' units and include every fixed column: 2 + 3 + 1.5 s."""
+    from gasbench.planners.cover import _support_ilp
+
+    A = sp.csc_matrix(np.array([[1, 0, 0, 0, 0],
+                                [1, 0, 0, 0, 0],
+                                [0, 1, 0, 0, 0],
+                                [0, 0, 1, 0, 1],
+                                [0, 0, 0, 1, 1]], dtype=bool))
+    cost = np.array([2.0, 3.0, 1.0, 1.0, 1.5])
+    for limit in (None, 0, 1000):
+        chosen, status, details = _support_ilp(A, cost, np.array([0]), time_limit=10, node_limit=limit)
+        assert chosen.tolist() == [0, 1, 4] and status == "Optimal", limit
+        assert details["objective"] == pytest.approx(6.5) and details["bound"] == pytest.approx(6.5)
+    chosen, status, details = _support_ilp(A, cost, np.array([0, 1, 4]), time_limit=10)  # the fixed cover it all
+    assert chosen.tolist() == [0, 1, 4] and details["objective"] == details["bound"] == pytest.approx(6.5)
+    chosen, status, details = _support_ilp(A[:, :2], cost[:2], np.array([0]), time_limit=10)
+    assert chosen.size == 0 and status == "support misses cells"
+    assert set(details) == {"rows", "cols", "nodes", "bound", "objective"}
 
 
 def test_lp_backends_agree():

@@ -117,11 +117,13 @@ class ConvSPPOptions:
         support_target: stop early once the support is at most this many columns.
         backend: LP back end (``highs`` or ``cvxpy``).
         cvxpy_solver: solver name for the cvxpy back end (e.g. ``HIGHS``, ``CLARABEL``).
-        ilp_time_limit: time limit of the final ILP on the support [s], a safety net.
+        ilp_time_limit: time limit of the final ILP on the support [s] (``inf``: none), a
+            safety net behind the node limit.
         ilp_node_limit: branch-and-bound nodes of the final ILP (1000); ``None`` proves
             the support optimum, as the paper does, up to ``ilp_time_limit``.  The node
             limit keeps conv-SPP deterministic where a time limit would not be (the
-            result would depend on the machine's speed), and it ends the long proofs:
+            result would depend on the machine's speed) unless the time limit comes
+            first, and it ends the long proofs:
             HiGHS finds the support optimum at or near the root and then spends the
             rest proving it, up to 3867 nodes and 10 s on one 70 x 70 map.  Measured on
             the 480 maps of ``experiments/fig7.yaml`` (``python
@@ -159,14 +161,22 @@ class ConvSPPOptions:
         def whole(v: object) -> bool:
             return isinstance(v, int | np.integer) and not isinstance(v, bool)
 
+        def real(v: object) -> bool:
+            return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool) and v == v
+
         need(whole(self.max_iterations) and self.max_iterations >= 1, "max_iterations", "an integer >= 1")
         need(whole(self.patience) and self.patience >= 1, "patience", "an integer >= 1")
         need(whole(self.reduce_rounds) and self.reduce_rounds >= 0, "reduce_rounds", "an integer >= 0")
-        need(self.ilp_node_limit is None or (whole(self.ilp_node_limit) and self.ilp_node_limit >= 0),
-             "ilp_node_limit", "None or an integer >= 0")
-        need(isinstance(self.ilp_time_limit, int | float) and not isinstance(self.ilp_time_limit, bool)
-             and self.ilp_time_limit > 0
-             and math.isfinite(self.ilp_time_limit), "ilp_time_limit", "a finite number of seconds > 0")
+        need(whole(self.support_target) and self.support_target >= 0, "support_target", "an integer >= 0")
+        need(real(self.tau) and 0 < self.tau < 1, "tau", "a number in (0, 1)")
+        need(self.fix_threshold is None or (real(self.fix_threshold) and 0 < self.fix_threshold <= 1),
+             "fix_threshold", "None or a number in (0, 1]")
+        need(self.ilp_node_limit is None or (whole(self.ilp_node_limit) and 0 <= self.ilp_node_limit < 2**31),
+             "ilp_node_limit", f"None or an integer in [0, {2**31 - 1}] (HiGHS's mip_max_nodes)")
+        need(real(self.ilp_time_limit) and self.ilp_time_limit > 0, "ilp_time_limit",
+             "a number of seconds > 0 (inf for none)")
+        need(isinstance(self.cvxpy_solver, str) and bool(self.cvxpy_solver), "cvxpy_solver",
+             "a cvxpy solver name, e.g. 'HIGHS' or 'CLARABEL'")
 
 
 def epsilon(k: int) -> float:
@@ -246,8 +256,9 @@ def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray, time_limit
     ``Solution limit reached``); it starts from greedy, so it is a cover of the support.
     """
     A = sp.csc_matrix(A)
+    none = {"rows": 0, "cols": 0, "nodes": 0, "bound": math.nan, "objective": math.nan}
     if A.shape[1] == 0 or (np.diff(A.tocsr().indptr) == 0).any():
-        return np.zeros(0, dtype=np.int64), "support misses cells", {}
+        return np.zeros(0, dtype=np.int64), "support misses cells", none
     covered = (np.asarray(A[:, fix].sum(axis=1)).ravel() > 0) if fix.size else np.zeros(A.shape[0], bool)
     rest = np.setdiff1d(np.arange(A.shape[1]), fix)
     if covered.all():
@@ -266,7 +277,7 @@ def _support_ilp(A: sp.csc_matrix, cost: np.ndarray, fix: np.ndarray, time_limit
         xs, obj, bd, status, nodes = cover_mip(red.A, red.cost, time_limit, start=start, node_limit=node_limit)
         details["nodes"] = nodes
         if xs is None or status not in ("Optimal", "Time limit reached", "Solution limit reached"):
-            return np.zeros(0, dtype=np.int64), status, details
+            return np.zeros(0, dtype=np.int64), status, {**none, **details}
         chosen.append(rest[red.cols[xs > 0.5]])
         bound, objective = base + max(bd, 0.0), base + obj
     details.update(bound=bound, objective=objective)

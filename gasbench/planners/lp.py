@@ -88,7 +88,8 @@ def cover_mip(A: sp.csc_matrix, cost: np.ndarray, time_limit: float, mip_gap: fl
 
     ``node_limit`` caps the branch-and-bound nodes (HiGHS's ``mip_max_nodes``): unlike
     the time limit, where it stops does not depend on the machine's speed.  HiGHS
-    reports a reached node limit as ``Solution limit reached``.
+    reports a reached node limit as ``Solution limit reached``, even when the bound has
+    met the objective by then: compare the two to know whether it is proven.
 
     Returns (x or None if no solution, objective, dual bound, HiGHS status, nodes).
     """
@@ -97,8 +98,8 @@ def cover_mip(A: sp.csc_matrix, cost: np.ndarray, time_limit: float, mip_gap: fl
     h = highs(max(time_limit, 0.01), threads)
     h.setOptionValue("mip_rel_gap", float(mip_gap))
     h.setOptionValue("mip_abs_gap", float(abs_gap))
-    if node_limit is not None:
-        h.setOptionValue("mip_max_nodes", int(node_limit))
+    if node_limit is not None and h.setOptionValue("mip_max_nodes", int(node_limit)) != highspy.HighsStatus.kOk:
+        raise GasbenchError(f"HiGHS refused node limit {node_limit!r} (mip_max_nodes: an integer in [0, 2^31 - 1])")
     pass_cover_model(h, A, cost, integer=True)
     if fixed_ones is not None and fixed_ones.size:
         h.changeColsBounds(fixed_ones.size, fixed_ones.astype(np.int32), np.ones(fixed_ones.size),
