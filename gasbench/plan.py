@@ -351,8 +351,8 @@ class _Validator:
 
     def consistent(self, d: dict[str, Any], steps: tuple[Step, ...], return_path: tuple[tuple[int, int, int], ...],
                    return_time: float) -> None:
-        """The fields a plan repeats agree with what they repeat: each step's pose in the
-        world frame with its cell and heading, its candidate with its heading, its sensor
+        """The fields a plan repeats agree with what they repeat: the start's and each
+        step's pose in the world frame with its cell and heading, its candidate with its heading, its sensor
         settings with ``sensing``, its travel time with its path (t_r per rotation, t_c per
         move, √2 t_c diagonally), its arrival with the clock, and ``totals`` with the steps."""
         se, mo, g = d["sensing"], d["motion"], d["grid"]
@@ -369,6 +369,10 @@ class _Validator:
             if not same(value, expected):
                 raise self.fail(key, value, f"{expected:.10g} ({why})")
 
+        start = d["start"]
+        check("start.x", start["x"], ox + (start["col"] + 0.5) * size, f"the centre of column {start['col']} [m]")
+        check("start.y", start["y"], oy + (start["row"] + 0.5) * size, f"the centre of row {start['row']} [m]")
+        check("start.yaw", start["yaw"], 2 * math.pi * start["heading"] / H, f"heading {start['heading']} of {H} [rad]")
         clock = 0.0
         for i, st in enumerate(steps):
             key = f"steps[{i}]"

@@ -243,6 +243,8 @@ BAD_PLANS = {  # the reviewer's tampered plans (and more): change -> text the er
     "arrival_other": (_set("steps.1.arrival_s", 0), "steps[1].arrival_s = 0 is not allowed; expected"),
     "return_other": (_set("return_time_s", 1e6), "return_time_s = 1000000.0 is not allowed; expected"),
     "totals_other": (_set("totals.mission_time_s", 0), "totals.mission_time_s = 0 is not allowed; expected"),
+    "start_x_elsewhere": (_set("start.x", 999.0), "start.x = 999.0 is not allowed; expected 1.5 (the centre"),
+    "start_yaw_other": (_set("start.yaw", 5.0), "start.yaw = 5.0 is not allowed; expected 0 (heading 0 of 4"),
 }
 
 
@@ -269,6 +271,18 @@ def test_plan_without_the_optional_keys_still_loads(rooms, tmp_path):
     back = Plan.from_dict(data)
     assert back.steps == rooms.plan.steps and back.mission_time_s == rooms.plan.mission_time_s
     assert Plan.from_dict(rooms.plan.to_dict()) == rooms.plan
+
+
+@pytest.mark.parametrize("planner", ["greedy", "conv-spp"])
+def test_diagonal_and_free_turn_plans_round_trip(planner, tmp_path):
+    """8 headings (diagonal moves cost √2 t_c) with free rotations (t_r = 0): the plan the
+    planner writes passes the load-time checks of its travel times and reads back equal."""
+    sc = rooms_scenario(**{"sensing.headings": 8, "motion.rotate_time_s": 0.0})
+    plan = plan_scenario(sc, planner=planner).plan
+    assert any(abs(a[0] - b[0]) == abs(a[1] - b[1]) == 1 for st in plan.steps
+               for a, b in zip(st.path, st.path[1:], strict=False))  # some step moves diagonally
+    back = Plan.load(plan.save(tmp_path / "plan.json"))
+    assert back == plan and back.mission_time_s == plan.mission_time_s
 
 
 def test_plans_at_any_valid_scenario_limit_load(rooms):

@@ -159,7 +159,7 @@ def test_conv_spp_does_not_depend_on_the_unit_of_time(n, r, fov, seed):
     """Sensing times in seconds (18 s per configuration, as a 180° sweep at 10°/s) or in
     units of one configuration are the same problem and give the same plan.  Before the
     solvers saw normalised costs, map (20, 15, 180°, 5) gave 8 configurations in
-    seconds and 9 in units: HiGHS's absolute tolerances broke the LPs' ties otherwise."""
+    seconds and 9 in units: the degenerate LPs ended at other optima."""
     c, _ = problem(n, r, fov, seed)
     unit = conv_spp(c.V, np.ones(c.n))
     for t in (18.0, 9.0, 1e-3, 1e4):
@@ -168,8 +168,16 @@ def test_conv_spp_does_not_depend_on_the_unit_of_time(n, r, fov, seed):
         assert timed.objective == pytest.approx(t * unit.objective)
         assert timed.lower_bound == pytest.approx(t * unit.lower_bound)
         assert timed.status == unit.status
-        assert timed.info["support_ilp"]["objective"] == pytest.approx(t * unit.info["support_ilp"]["objective"])
-        assert [k["lp_objective"] for k in timed.trace] == pytest.approx([t * k["lp_objective"] for k in unit.trace])
+        for key in ("objective", "bound"):
+            assert timed.info["support_ilp"][key] == pytest.approx(t * unit.info["support_ilp"][key])
+        for key in ("lp_objective", "weighted_objective"):
+            assert [k[key] for k in timed.trace] == pytest.approx([t * k[key] for k in unit.trace])
+    # the optimality check is scale-free too: 1e-10 s per configuration is no reason to
+    # call a cover optimal (it did, at random costs, with an 11 % gap)
+    rng = np.random.default_rng(1)
+    costs = rng.uniform(1.0, 2.0, c.n)
+    statuses = {conv_spp(c.V, costs * t).status for t in (1.0, 1e-6, 1e-10, 1e6)}
+    assert len(statuses) == 1
 
 
 @pytest.mark.parametrize(("option", "value", "allowed"), [
@@ -193,12 +201,16 @@ def test_bad_conv_spp_options_are_named(option, value, allowed):
 
 
 def test_good_conv_spp_options_are_taken():
+    """Each reaches HiGHS: this map leaves a support ILP of several nodes (see above)."""
     assert ConvSPPOptions().ilp_node_limit == 1000
-    V = sp.csr_matrix(np.array([[1, 0], [1, 1]], dtype=bool))
+    c, cost = problem(20, 15, 180, seed=2)
     for kw in ({"ilp_node_limit": None}, {"ilp_node_limit": 0}, {"ilp_node_limit": np.int64(5)},
                {"ilp_time_limit": np.float32(5)}, {"ilp_time_limit": math.inf}, {"max_iterations": np.int32(3)},
                {"fix_threshold": None}, {"tau": 0.5}):
-        assert plan_cover(V, np.ones(2), "conv-spp", **kw).selected.tolist() == [0], kw  # sees both cells
+        cover = plan_cover(c.V, cost, "conv-spp", **kw)
+        assert c.covers_all(cover.selected), kw
+        if "ilp_node_limit" in kw or "ilp_time_limit" in kw:
+            assert cover.info["support_ilp"]["rows"] > 0, kw  # HiGHS ran with it
 
 
 def test_support_ilp_counts_fixed_and_reduced_columns_in_its_objective():

@@ -294,9 +294,11 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
 
     The first LP's objective is a lower bound on the optimum.  The LPs and the ILP see
     the costs divided by the dearest one, so the result does not depend on the unit of
-    time: HiGHS's tolerances are absolute, and in seconds (18 s per configuration) the
-    LPs broke ties between their optima otherwise than in units of one configuration
-    (conv-SPP picked 9 configurations where it picked 8, on one 20 x 20 map).
+    time.  The LPs are degenerate, and which of their optima a solve ends at, hence the
+    cover, used to change with the costs' scale: on one 20 x 20 map conv-SPP picked 8
+    configurations at 1e-3, 9, 18 or 1e4 s each and 9 at 1 s; on indoor six scales gave
+    six different covers of 31 or 32.  Fixing the scale makes the plan reproducible in
+    any unit; it is not a better tie-break.
     """
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -377,10 +379,13 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     timings["ilp"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     obj = _objective(cost, selected)
-    unit = float(cost[0]) if cost.size else 1.0
-    if not repaired and obj <= lower_bound + 1e-9 * max(1.0, abs(obj)):
+    # Optimality in the solvers' units, so that it does not depend on the unit either.
+    o, lb = obj / scale, lower_bound / scale
+    unit = float(cost[0]) / scale if cost.size else 1.0
+    if not repaired and o <= lb + 1e-9 * max(1.0, abs(o)):
         status = CoverStatus.OPTIMAL  # the bound is attained (e.g. every cost is 0)
-    elif not repaired and unit > 0 and np.allclose(cost, unit) and obj <= unit * math.ceil(lower_bound / unit - 1e-6):
+    elif (not repaired and unit > 0 and np.allclose(cost / scale, unit, rtol=1e-9, atol=0.0)
+          and o <= unit * math.ceil(lb / unit - 1e-6)):
         status = CoverStatus.OPTIMAL  # equal costs: the bound rounds up to whole configurations
     return Cover(selected, obj, lower_bound, status, CoverPlanner.CONV_SPP, tuple(trace), timings, info)
 
