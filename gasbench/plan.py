@@ -352,9 +352,10 @@ class _Validator:
     def consistent(self, d: dict[str, Any], steps: tuple[Step, ...], return_path: tuple[tuple[int, int, int], ...],
                    return_time: float) -> None:
         """The fields a plan repeats agree with what they repeat: the start's and each
-        step's pose in the world frame with its cell and heading, its candidate with its heading, its sensor
-        settings with ``sensing``, its travel time with its path (t_r per rotation, t_c per
-        move, √2 t_c diagonally), its arrival with the clock, and ``totals`` with the steps."""
+        step's pose in the world frame with its cell and heading, a step's candidate with
+        its heading, its sensor settings with ``sensing``, its travel time with its path
+        (t_r per rotation, t_c per move, √2 t_c diagonally), its arrival with the clock,
+        and ``totals`` with the steps."""
         se, mo, g = d["sensing"], d["motion"], d["grid"]
         H, size, (ox, oy) = se["n_headings"], g["cell_size"], g["origin"]
 
@@ -369,19 +370,20 @@ class _Validator:
             if not same(value, expected):
                 raise self.fail(key, value, f"{expected:.10g} ({why})")
 
-        start = d["start"]
-        check("start.x", start["x"], ox + (start["col"] + 0.5) * size, f"the centre of column {start['col']} [m]")
-        check("start.y", start["y"], oy + (start["row"] + 0.5) * size, f"the centre of row {start['row']} [m]")
-        check("start.yaw", start["yaw"], 2 * math.pi * start["heading"] / H, f"heading {start['heading']} of {H} [rad]")
+        def framed(key: str, pose: dict[str, Any]) -> None:  # x, y, yaw against row, col, heading
+            r, c, h = pose["row"], pose["col"], pose["heading"]
+            check(f"{key}.x", pose["x"], ox + (c + 0.5) * size, f"the centre of column {c} [m]")
+            check(f"{key}.y", pose["y"], oy + (r + 0.5) * size, f"the centre of row {r} [m]")
+            check(f"{key}.yaw", pose["yaw"], 2 * math.pi * h / H, f"heading {h} of {H} [rad]")
+
+        framed("start", d["start"])
         clock = 0.0
         for i, st in enumerate(steps):
             key = f"steps[{i}]"
             if st.candidate % H != st.heading:
                 raise self.fail(f"{key}.candidate", st.candidate, f"a candidate of heading {st.heading}: "
                                 f"free-cell index x n_headings + heading, so candidate % {H} = {st.heading}")
-            check(f"{key}.x", st.x, ox + (st.col + 0.5) * size, f"the centre of column {st.col} [m]")
-            check(f"{key}.y", st.y, oy + (st.row + 0.5) * size, f"the centre of row {st.row} [m]")
-            check(f"{key}.yaw", st.yaw, 2 * math.pi * st.heading / H, f"heading {st.heading} of {H} [rad]")
+            framed(key, dataclasses.asdict(st))
             for name in ("fov_rad", "radius_m", "sensing_time_s"):
                 check(f"{key}.{name}", getattr(st, name), se[name], f"sensing.{name}")
             check(f"{key}.travel_time_s", st.travel_time_s, walked(st.path), f"the time of {key}.path [s]")
