@@ -306,7 +306,8 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     cost = _costs(V, cost)
     top = float(cost.max()) if cost.size else 0.0
     scale = top if top > 0 else 1.0  # [s] per unit of the costs the solvers see
-    red = _reduce(V, cost / scale, options.reduce_rounds)
+    c = cost / scale  # the costs in those units
+    red = _reduce(V, c, options.reduce_rounds)
     timings["reduce"] = time.perf_counter() - t0
     info: dict[str, Any] = {"reduced_rows": red.A.shape[0], "reduced_cols": red.A.shape[1],
                             "fixed_by_reduction": int(red.fixed.size), "backend": str(options.backend)}
@@ -321,7 +322,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     trace = []
     best_support = math.inf
     stale = 0
-    lower_bound = -math.inf
+    lower_bound = bound = -math.inf  # [s], and in the solvers' units
     x = np.zeros(red.A.shape[1])
     active: np.ndarray | None = None  # columns of the restricted LP (restrict_support)
     for k in range(1, options.max_iterations + 1):
@@ -334,7 +335,8 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
         support = int((x > options.tau).sum())
         lp_obj = float(red.cost @ x)
         if k == 1:
-            lower_bound = scale * (red.fixed_cost + lp_obj)
+            bound = red.fixed_cost + lp_obj  # in the solvers' units
+            lower_bound = scale * bound
         eps = epsilon(k)
         trace.append({"k": k, "eps": eps, "lp_objective": scale * (red.fixed_cost + lp_obj),
                       "weighted_objective": scale * float((W * red.cost) @ x), "support": support,
@@ -380,12 +382,12 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     timings["total"] = time.perf_counter() - t0
     obj = _objective(cost, selected)
     # Optimality in the solvers' units, so that it does not depend on the unit either.
-    o, lb = obj / scale, lower_bound / scale
-    unit = float(cost[0]) / scale if cost.size else 1.0
-    if not repaired and o <= lb + 1e-9 * max(1.0, abs(o)):
+    o = _objective(c, selected)
+    unit = float(c[0]) if c.size else 1.0
+    if not repaired and o <= bound + 1e-9 * max(1.0, abs(o)):
         status = CoverStatus.OPTIMAL  # the bound is attained (e.g. every cost is 0)
-    elif (not repaired and unit > 0 and np.allclose(cost / scale, unit, rtol=1e-9, atol=0.0)
-          and o <= unit * math.ceil(lb / unit - 1e-6)):
+    elif (not repaired and unit > 0 and np.allclose(c, unit, rtol=1e-9, atol=0.0)
+          and o <= unit * math.ceil(bound / unit - 1e-6)):
         status = CoverStatus.OPTIMAL  # equal costs: the bound rounds up to whole configurations
     return Cover(selected, obj, lower_bound, status, CoverPlanner.CONV_SPP, tuple(trace), timings, info)
 
