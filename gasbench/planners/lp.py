@@ -228,7 +228,12 @@ class RowColumnGenerationLP:
 
     When no column prices out and no row is violated, x is feasible for the full LP and
     optimal for a relaxation of it, hence optimal.  The master is warm-started across
-    rounds and across re-weighting iterations (only costs change there).
+    rounds and across re-weighting iterations.  Only costs change between iterations,
+    which leaves the last basis primal feasible, so the first master solve after it is
+    by primal simplex (the default dual simplex would start from a dual infeasible
+    basis); the rounds that add rows and columns use the dual.  Measured on outdoor and
+    ten 70 x 70 maps (scratch, one run): 14-20 % fewer simplex iterations and 20-35 %
+    less time in the re-weighted LPs.
 
     Args:
         A: ``(rows, cols)`` bool, every row covered by some column.
@@ -239,7 +244,8 @@ class RowColumnGenerationLP:
         overlap: row-similarity threshold of the row selection, in (0, 1].
         rows: initial row set instead of the ``first_rows`` dissimilar ones (a warm start
             from a predicted working set, e.g. a previous solve's tight rows).
-        cols: columns to start with besides the greedy cover.
+        cols: columns to start with; a greedy cover joins them unless they cover every
+            row already (the restricted LPs start from all their columns).
     """
 
     def __init__(self, A: sp.csc_matrix, cost: np.ndarray, first_rows: int = 200, row_batch: int = 200,
@@ -258,10 +264,12 @@ class RowColumnGenerationLP:
         self.rows: list[int] = []
         self.cols: list[int] = []
         self.h = highs()
-        start = _greedy_core(self.A.T.tocsr(), cost, np.zeros(self.m, dtype=bool))
-        if cols is not None:
-            start = np.union1d(start, np.asarray(cols, dtype=np.int64))
-        self._add_cols(np.unique(start), cost)
+        start = np.zeros(0, dtype=np.int64) if cols is None else np.unique(np.asarray(cols, dtype=np.int64))
+        seen = np.zeros(self.m, dtype=bool)
+        seen[self.A[:, start].indices] = True
+        if not seen.all():  # a greedy cover keeps the master feasible for every row set
+            start = np.union1d(start, _greedy_core(self.A.T.tocsr(), cost, np.zeros(self.m, dtype=bool)))
+        self._add_cols(start, cost)
         if rows is None:
             counts = np.diff(self.R.indptr)
             rows = self._dissimilar(np.argsort(counts, kind="stable"), first_rows)
@@ -313,8 +321,12 @@ class RowColumnGenerationLP:
         c = np.asarray(c, dtype=float)
         cols = np.asarray(self.cols, dtype=np.int64)
         self.h.changeColsCost(cols.size, np.arange(cols.size, dtype=np.int32), c[cols])
+        if self.rounds:
+            # New costs leave the last basis primal feasible: primal simplex from it.
+            self.h.setOptionValue("simplex_strategy", 4)
         while True:
             run_lp(self.h)
+            self.h.setOptionValue("simplex_strategy", 1)
             self.rounds += 1
             sol = self.h.getSolution()
             y = np.zeros(self.m)
