@@ -84,6 +84,17 @@ def test_row_column_generation_from_a_working_set(case) -> None:
         _check(poor.solve(c), A, c, obj, 1e-7)
 
 
+def test_row_column_generation_from_all_columns(case) -> None:
+    """conv-SPP's restricted LPs: a master holding every column from the start (so no
+    greedy cover joins it) and a few rows, re-solved with new costs after each solve
+    (primal simplex from the last basis), ends at the optimum every time."""
+    A, cost, costs, objs = case
+    lp = RowColumnGenerationLP(A, cost, rows=np.array([0, A.shape[0] - 1]), cols=np.arange(A.shape[1]))
+    assert len(lp.cols) == A.shape[1]
+    for c, obj in zip(costs + costs[::-1], objs + objs[::-1], strict=True):
+        _check(lp.solve(c), A, c, obj, 1e-7)
+
+
 def test_row_column_generation_deterministic(case) -> None:
     A, cost, costs, _ = case
     xs = [[RowColumnGenerationLP(A, cost).solve(c) for c in costs[:2]] for _ in range(2)]

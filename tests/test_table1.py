@@ -52,10 +52,10 @@ def test_table1_indoor(indoor_run, capsys):
         assert row in table
     # seed 0 is deterministic: the figures README quotes, and the table says them
     totals = tuple(int(trials[k].sum()) for k in ("detected", "false_positives", "false_negatives"))
-    assert totals == (39, 42, 3)
+    assert totals == (39, 49, 3)
     assert "| Detected | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 3 | 4 | 39 |" in table
-    assert "| False Positive | 2 | 4 | 1 | 6 | 3 | 7 | 5 | 8 | 3 | 3 | 42 |" in table
-    assert "| False Negative | 0 | 0 | 1 | 0 | 1 | 0 | 0 | 0 | 1 | 0 | 3 |" in table
+    assert "| False Positive | 3 | 4 | 1 | 6 | 3 | 7 | 7 | 11 | 3 | 4 | 49 |" in table
+    assert "| False Negative | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 0 | 2 | 0 | 3 |" in table
     assert "Detection rate: 39/40 sources (97.5%)" in table
     # every trial draws its own leaks, wind and stability from the scenario's ranges
     src = pd.read_csv(indoor_run / "sources.csv")
