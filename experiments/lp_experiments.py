@@ -1,8 +1,9 @@
 """Scratch measurements for the conv-SPP LP back ends (not part of the library).
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
-build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds, node-ab; INSTANCE is
-indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°), e.g. 70_30_0.
+build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds, node-ab,
+primal-ab; INSTANCE is indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°),
+e.g. 70_30_0.
 ``node-limits SIZE...`` takes map sizes instead and runs fig7's maps of those sizes.
 """
 
@@ -308,9 +309,46 @@ def node_ab(name: str) -> None:
               flush=True)
 
 
+def primal_ab(name: str) -> None:
+    """conv-SPP with the re-weighted LPs re-solved by primal simplex from the last basis
+    (the default) against HiGHS's dual simplex there, in one process, alternating which
+    runs first [s]; with the simplex iterations of all LPs and whether the selections
+    agree (the LPs are degenerate, so the two may end at different optima)."""
+    import functools
+
+    import gasbench.planners.cover as cover
+    import gasbench.planners.lp as lpmod
+    from gasbench.planners.lp import RowColumnGenerationLP
+
+    A, cost, _, _ = instance(name)
+    iterations = [0]
+    run = lpmod.run_lp
+
+    def counted(h) -> None:
+        run(h)
+        iterations[0] += h.getInfo().simplex_iteration_count
+
+    order = (True, False) if sum(map(ord, name)) % 2 == 0 else (False, True)
+    selections = {}
+    lpmod.run_lp = counted
+    try:
+        for primal in order:
+            cover.RowColumnGenerationLP = functools.partial(RowColumnGenerationLP, primal_restart=primal)
+            iterations[0] = 0
+            c = cover.conv_spp(A, cost)
+            selections[primal] = c.selected
+            print(f"{name} primal restart {primal}: {c.n_selected} selected, first LP {c.trace[0]['seconds']:.2f}s, "
+                  f"re-weighted LPs {sum(r['seconds'] for r in c.trace[1:]):.2f}s, {iterations[0]} simplex "
+                  f"iterations, total {c.timings['total']:.2f}s", flush=True)
+    finally:
+        cover.RowColumnGenerationLP = RowColumnGenerationLP
+        lpmod.run_lp = run
+    print(f"{name}: same selection {np.array_equal(selections[True], selections[False])}", flush=True)
+
+
 COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
             "near-seeds": near_seeds, "phases": phases, "rounds": rounds,
-            "node-limits": node_limits, "node-ab": node_ab}
+            "node-limits": node_limits, "node-ab": node_ab, "primal-ab": primal_ab}
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "bench":

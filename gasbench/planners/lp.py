@@ -232,8 +232,9 @@ class RowColumnGenerationLP:
     which leaves the last basis primal feasible, so the first master solve after it is
     by primal simplex (the default dual simplex would start from a dual infeasible
     basis); the rounds that add rows and columns use the dual.  Measured on outdoor and
-    ten 70 x 70 maps (scratch, one run): 14-20 % fewer simplex iterations and 20-35 %
-    less time in the re-weighted LPs.
+    ten 70 x 70 maps (``python experiments/lp_experiments.py primal-ab outdoor 70_30_0
+    ...``): 14-20 % fewer simplex iterations and 20-35 % less time in the re-weighted
+    LPs.
 
     Args:
         A: ``(rows, cols)`` bool, every row covered by some column.
@@ -246,11 +247,13 @@ class RowColumnGenerationLP:
             from a predicted working set, e.g. a previous solve's tight rows).
         cols: columns to start with; a greedy cover joins them unless they cover every
             row already (the restricted LPs start from all their columns).
+        primal_restart: re-solve new costs by primal simplex from the last basis;
+            ``False`` keeps HiGHS's default dual simplex there too (for comparisons).
     """
 
     def __init__(self, A: sp.csc_matrix, cost: np.ndarray, first_rows: int = 200, row_batch: int = 200,
                  col_batch: int = 200, overlap: float = 0.3, rows: np.ndarray | None = None,
-                 cols: np.ndarray | None = None):
+                 cols: np.ndarray | None = None, primal_restart: bool = True):
         import highspy
 
         self._inf = highspy.kHighsInf
@@ -258,6 +261,7 @@ class RowColumnGenerationLP:
         self.R = self.A.tocsr()
         self.m, self.n = self.A.shape
         self.row_batch, self.col_batch, self.overlap = row_batch, col_batch, overlap
+        self.primal_restart = primal_restart
         cost = np.asarray(cost, dtype=float)
         self.row_pos = np.full(self.m, -1, dtype=np.int64)   # master index of each row, -1 if out
         self.col_pos = np.full(self.n, -1, dtype=np.int64)
@@ -321,7 +325,7 @@ class RowColumnGenerationLP:
         c = np.asarray(c, dtype=float)
         cols = np.asarray(self.cols, dtype=np.int64)
         self.h.changeColsCost(cols.size, np.arange(cols.size, dtype=np.int32), c[cols])
-        if self.rounds:
+        if self.rounds and self.primal_restart:
             # New costs leave the last basis primal feasible: primal simplex from it.
             self.h.setOptionValue("simplex_strategy", 4)
         while True:
