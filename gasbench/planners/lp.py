@@ -231,10 +231,10 @@ class RowColumnGenerationLP:
     rounds and across re-weighting iterations.  Only costs change between iterations,
     which leaves the last basis primal feasible, so the first master solve after it is
     by primal simplex (the default dual simplex would start from a dual infeasible
-    basis); the rounds that add rows and columns use the dual.  Measured on outdoor and
-    ten 70 x 70 maps (``python experiments/lp_experiments.py primal-ab outdoor 70_30_0
-    ...``): 14-20 % fewer simplex iterations and 20-35 % less time in the re-weighted
-    LPs.
+    basis); the rounds that add rows and columns use the dual.  Measured in one run on
+    outdoor and ten 70 x 70 maps (``python experiments/lp_experiments.py primal-ab
+    outdoor 70_30_0 ...``): 12-21 % fewer simplex iterations per map, and 28 % less
+    time in the re-weighted LPs over the ten maps.
 
     Args:
         A: ``(rows, cols)`` bool, every row covered by some column.
