@@ -311,9 +311,10 @@ def node_ab(name: str) -> None:
 
 def primal_ab(name: str) -> None:
     """conv-SPP with the re-weighted LPs re-solved by primal simplex from the last basis
-    (the default) against HiGHS's dual simplex there, in one process, alternating which
-    runs first [s]; with the simplex iterations of all LPs and whether the selections
-    agree (the LPs are degenerate, so the two may end at different optima)."""
+    (the default) against HiGHS's dual simplex there, in one process, the order
+    alternating between instances: seconds per phase [s], the simplex iterations of all
+    LPs, and whether the selections agree (the LPs are degenerate, so the two may end at
+    different optima)."""
     import functools
 
     import gasbench.planners.cover as cover

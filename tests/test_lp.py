@@ -97,6 +97,58 @@ def test_row_column_generation_from_all_columns(case, primal_restart) -> None:
         _check(lp.solve(c), A, c, obj, 1e-7)
 
 
+@pytest.mark.parametrize("primal_restart", [True, False])
+def test_row_column_generation_restarts_new_costs_by_primal_simplex(case, monkeypatch, primal_restart) -> None:
+    """The first master solve after a cost change runs primal simplex from the last basis
+    (still primal feasible), every other solve HiGHS's dual simplex, also when a solve
+    fails; ``primal_restart=False`` keeps the dual throughout."""
+    import gasbench.planners.lp as lpmod
+
+    A, cost, costs, _ = case
+    lp = RowColumnGenerationLP(A, cost, first_rows=3, row_batch=5, col_batch=5, primal_restart=primal_restart)
+    used: list[int] = []
+    real = lpmod.run_lp
+
+    def spy(h) -> None:
+        used.append(int(h.getOptionValue("simplex_strategy")[1]))
+        real(h)
+
+    monkeypatch.setattr(lpmod, "run_lp", spy)
+    starts = []
+    for c in costs:
+        starts.append(len(used))
+        lp.solve(c)
+    first = [used[i] for i in starts]
+    rest = [u for i, u in enumerate(used) if i not in starts]
+    assert first == [1] + [4 if primal_restart else 1] * (len(costs) - 1)
+    assert rest and set(rest) == {1}
+
+    def fail(h) -> None:
+        raise RuntimeError("HiGHS failed")
+
+    monkeypatch.setattr(lpmod, "run_lp", fail)
+    with pytest.raises(RuntimeError):
+        lp.solve(costs[0])
+    assert int(lp.h.getOptionValue("simplex_strategy")[1]) == 1
+
+
+def test_row_column_generation_skips_the_greedy_start_when_given_a_cover(case, monkeypatch) -> None:
+    """Columns that cover every row make the greedy start redundant: it is not computed.
+    Columns that do not still get it, so the master is feasible for every row set."""
+    import gasbench.planners.lp as lpmod
+
+    A, cost, costs, objs = case
+    calls = []
+    real = lpmod._greedy_core
+    monkeypatch.setattr(lpmod, "_greedy_core", lambda *a: calls.append(1) or real(*a))
+    lp = RowColumnGenerationLP(A, cost, cols=np.arange(A.shape[1]))
+    assert calls == []
+    _check(lp.solve(costs[0]), A, costs[0], objs[0], 1e-7)
+    partial = RowColumnGenerationLP(A, cost, cols=np.array([0, 0, 1]))
+    assert calls == [1] and {0, 1} <= set(partial.cols)
+    _check(partial.solve(costs[0]), A, costs[0], objs[0], 1e-7)
+
+
 def test_row_column_generation_deterministic(case) -> None:
     A, cost, costs, _ = case
     xs = [[RowColumnGenerationLP(A, cost).solve(c) for c in costs[:2]] for _ in range(2)]

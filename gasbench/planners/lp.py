@@ -29,6 +29,10 @@ __all__ = [
 ]
 
 
+# HiGHS's simplex_strategy values: dual simplex (its default) and primal simplex.
+DUAL_SIMPLEX, PRIMAL_SIMPLEX = 1, 4
+
+
 def highs(time_limit: float | None = None, threads: int = 1) -> Any:
     """A silent, seeded HiGHS instance (``highspy.Highs``; banner suppressed) [time limit in s]."""
     import highspy
@@ -147,7 +151,7 @@ class FullHighsLP:
         if not self.first:
             self.h.changeColsCost(self.n, self.idx, np.asarray(c, dtype=float))
             # After a cost change the old basis stays primal feasible: primal simplex.
-            self.h.setOptionValue("simplex_strategy", 4)
+            self.h.setOptionValue("simplex_strategy", PRIMAL_SIMPLEX)
         self.first = False
         run_lp(self.h)
         return np.asarray(self.h.getSolution().col_value)
@@ -325,12 +329,17 @@ class RowColumnGenerationLP:
         c = np.asarray(c, dtype=float)
         cols = np.asarray(self.cols, dtype=np.int64)
         self.h.changeColsCost(cols.size, np.arange(cols.size, dtype=np.int32), c[cols])
-        if self.rounds and self.primal_restart:
-            # New costs leave the last basis primal feasible: primal simplex from it.
-            self.h.setOptionValue("simplex_strategy", 4)
+        # New costs leave the last basis primal feasible: primal simplex from it, once.
+        restart = self.rounds > 0 and self.primal_restart
+        if restart:
+            self.h.setOptionValue("simplex_strategy", PRIMAL_SIMPLEX)
         while True:
-            run_lp(self.h)
-            self.h.setOptionValue("simplex_strategy", 1)
+            try:
+                run_lp(self.h)
+            finally:
+                if restart:  # the generation rounds: HiGHS's default dual simplex
+                    self.h.setOptionValue("simplex_strategy", DUAL_SIMPLEX)
+                    restart = False
             self.rounds += 1
             sol = self.h.getSolution()
             y = np.zeros(self.m)
