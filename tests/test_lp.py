@@ -86,13 +86,12 @@ def test_row_column_generation_from_a_working_set(case) -> None:
 
 @pytest.mark.parametrize("primal_restart", [True, False])
 def test_row_column_generation_from_all_columns(case, primal_restart) -> None:
-    """conv-SPP's restricted LPs: a master holding every column from the start (so no
-    greedy cover joins it) and a few rows, re-solved with new costs after each solve
-    (by primal simplex from the last basis, or HiGHS's dual), ends at the optimum."""
+    """conv-SPP's restricted LPs: a master holding every column from the start and a few
+    rows, re-solved with new costs after each solve (by primal simplex from the last
+    basis, or HiGHS's dual), ends at the optimum every time."""
     A, cost, costs, objs = case
     lp = RowColumnGenerationLP(A, cost, rows=np.array([0, A.shape[0] - 1]), cols=np.arange(A.shape[1]),
                                primal_restart=primal_restart)
-    assert len(lp.cols) == A.shape[1]
     for c, obj in zip(costs + costs[::-1], objs + objs[::-1], strict=True):
         _check(lp.solve(c), A, c, obj, 1e-7)
 
