@@ -124,12 +124,12 @@ class ConvSPPOptions:
             limit keeps conv-SPP deterministic where a time limit would not be (the
             result would depend on the machine's speed) unless the time limit comes
             first, and it ends the long proofs:
-            HiGHS finds the support optimum at or near the root and then spends the
-            rest proving it, up to 3867 nodes and 10 s on one 70 x 70 map.  Measured on
-            the 480 maps of ``experiments/fig7.yaml`` (``python
-            experiments/lp_experiments.py node-limits 3 5 ... 70``): 7 need more than
-            1000 nodes to prove the support optimum, and 1000 nodes reach it on every
-            map; 1, 10 or 100 nodes end one configuration above it on two 50 x 50 maps.
+            HiGHS mostly finds the support optimum early and then spends the rest
+            proving it, up to 6114 nodes on one 70 x 70 map.  Measured on the 480
+            maps of ``experiments/fig7.yaml`` (``python experiments/lp_experiments.py
+            node-limits 3 5 ... 70``): 8 need more than 1000 nodes to prove the support
+            optimum; on 2 of them (70 x 70, φ = 90°) 1000 nodes end one configuration
+            above it, and 1, 10 or 100 nodes also on two 50 x 50 maps.
         restrict_support: solve the re-weighted LPs (k >= 2) over the columns positive in
             the first LP only (exact first LP, so the lower bound is unchanged).  A
             documented departure from Algorithm 1 for speed: zero columns carry the
