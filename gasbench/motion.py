@@ -100,6 +100,26 @@ class PoseGraph:
         return np.flatnonzero(~seen.reshape(-1, self.n_headings).any(axis=1))
 
 
+def forward_step(heading: int, n_headings: int) -> tuple[int, int] | None:
+    """(Δrow, Δcol) of a forward move along ``heading`` of ``n_headings``, or ``None`` for
+    a heading off the 45° lattice, along which the robot does not move."""
+    theta = 2 * math.pi * heading / n_headings
+    eighths = theta / (math.pi / 4)
+    if abs(eighths - round(eighths)) > 1e-9:
+        return None
+    return round(math.sin(theta)), round(math.cos(theta))
+
+
+def step_time(a: tuple[int, int, int], b: tuple[int, int, int], move_time: float, rotate_time: float) -> float:
+    """The pose-graph cost of the edge a→b between poses (row, col, heading) [s]: t_r for a
+    turn in place, t_c per cell moved (√2 t_c diagonally).  Does not check that it is an
+    edge."""
+    (r0, c0, _), (r1, c1, _) = a, b
+    if (r0, c0) == (r1, c1):
+        return float(rotate_time)
+    return float(move_time) * math.hypot(r1 - r0, c1 - c0)
+
+
 def heading_index(yaw: float, n_headings: int) -> int:
     """The heading index nearest to ``yaw`` [rad]."""
     step = 2 * math.pi / n_headings
@@ -137,11 +157,10 @@ def build_pose_graph(grid: OccupancyGrid, n_headings: int, move_time: float, rot
                 dst.append(ids * H + h2)
                 cost.append(np.full(n, float(rotate_time)))
     for h in range(H):
-        theta = 2 * math.pi * h / H
-        eighths = theta / (math.pi / 4)
-        if abs(eighths - round(eighths)) > 1e-9:
+        step = forward_step(h, H)
+        if step is None:
             continue  # no forward move along a heading off the 45° lattice
-        dr, dc = round(math.sin(theta)), round(math.cos(theta))
+        dr, dc = step
         r2, c2 = cells[:, 0] + dr, cells[:, 1] + dc
         ok = (r2 >= 0) & (r2 < rows) & (c2 >= 0) & (c2 < cols)
         ok[ok] &= free[r2[ok], c2[ok]]

@@ -58,6 +58,7 @@ if TYPE_CHECKING:
     from gasbench.planners.tour import Tour
 
 from gasbench.errors import GasbenchError, did_you_mean, read_text
+from gasbench.motion import step_time
 
 __all__ = ["SCHEMA", "Plan", "Step", "build_plan"]
 
@@ -363,8 +364,7 @@ class _Validator:
             return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-6)
 
         def walked(path: tuple[tuple[int, int, int], ...]) -> float:
-            return sum(mo["rotate_time_s"] if (r0, c0) == (r1, c1) else mo["move_time_s"] * math.hypot(r1 - r0, c1 - c0)
-                       for (r0, c0, _), (r1, c1, _) in itertools.pairwise(path))
+            return sum(step_time(a, b, mo["move_time_s"], mo["rotate_time_s"]) for a, b in itertools.pairwise(path))
 
         def check(key: str, value: float, expected: float, why: str) -> None:
             if not same(value, expected):

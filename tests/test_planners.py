@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from gasbench.candidates import SensorGeometry, build_candidates
 from gasbench.errors import GasbenchError, InfeasibleError
 from gasbench.grid import from_ascii, random_map, three_by_three_maps
-from gasbench.motion import build_pose_graph
+from gasbench.motion import build_pose_graph, forward_step, step_time
 from gasbench.planners.cover import (
     ConvSPPOptions,
     CoverStatus,
@@ -475,3 +475,16 @@ def test_conv_spp_claims_optimality_in_whole_configurations():
     ex = exact_cover(c.V, np.full(c.n, 30.0))
     assert (cs.status == CoverStatus.OPTIMAL) == (cs.objective == ex.objective == 30.0 * math.ceil(
         cs.lower_bound / 30.0 - 1e-6))
+
+
+def test_pose_graph_steps_and_their_times():
+    """The one rule plan files, execution and the pose graph share: forward moves only
+    along the 45° lattice (none at 30° with 12 headings), t_r per turn, √2 t_c diagonally."""
+    assert [forward_step(h, 8) for h in range(8)] == [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1),
+                                                      (-1, 0), (-1, 1)]
+    assert forward_step(1, 12) is None and forward_step(3, 12) == (1, 0)
+    assert step_time((2, 2, 0), (2, 2, 1), move_time=1.0, rotate_time=3.0) == 3.0
+    assert step_time((2, 2, 1), (3, 3, 1), move_time=2.0, rotate_time=3.0) == pytest.approx(2 * math.sqrt(2))
+    g = build_pose_graph(from_ascii("..\n.."), 8, 2.0, 3.0)
+    for a, b in ((g.node(0, 1), g.node(3, 1)), (g.node(0, 0), g.node(1, 0)), (g.node(0, 0), g.node(0, 1))):
+        assert g.edge_cost(a, b) == pytest.approx(step_time(g.pose(a), g.pose(b), 2.0, 3.0))

@@ -371,8 +371,7 @@ def conv_spp(V: sp.spmatrix, cost: np.ndarray, options: ConvSPPOptions = ConvSPP
     chosen, info["support_ilp_status"], info["support_ilp"] = _support_ilp(
         red.A[:, support_idx], red.cost[support_idx], fix, options.ilp_time_limit, options.ilp_node_limit)
     for key in ("bound", "objective"):  # in the solvers' units: back to seconds
-        if key in info["support_ilp"]:
-            info["support_ilp"][key] *= scale
+        info["support_ilp"][key] *= scale
     chosen = red.cols[support_idx[chosen]]
     selected = np.union1d(red.fixed, chosen).astype(np.int64)
     selected, repaired = _repair(V, cost, selected)

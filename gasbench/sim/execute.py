@@ -21,6 +21,7 @@ import pandas as pd
 
 from gasbench.errors import GasbenchError, require_finite
 from gasbench.gas import PlumeField, sum_over_sources
+from gasbench.motion import forward_step, step_time
 from gasbench.plan import Plan
 from gasbench.sensor import TDLAS
 from gasbench.sim.world import World
@@ -77,17 +78,16 @@ def _edge_time(a: tuple[int, int, int], b: tuple[int, int, int], plan: Plan) -> 
         d = (h1 - h0) % H
         if d not in (1, H - 1):
             raise GasbenchError(f"plan path jumps from heading {h0} to {h1} at cell ({r0}, {c0})")
-        return float(plan.motion["rotate_time_s"])
-    if h0 != h1:
+    elif h0 != h1:
         raise GasbenchError(f"plan path moves and turns at once from {a} to {b}")
-    if abs(8 * h0 / H - round(8 * h0 / H)) > 1e-9:  # as motion.build_pose_graph
-        raise GasbenchError(f"plan path step {a} -> {b} moves along heading {h0} ({360 * h0 / H:g}°), "
-                            "off the 45° lattice; the robot moves only along headings that are multiples of 45°")
-    theta = 2 * math.pi * h0 / H
-    dr, dc = r1 - r0, c1 - c0
-    if (dr, dc) != (round(math.sin(theta)), round(math.cos(theta))) or max(abs(dr), abs(dc)) != 1:
-        raise GasbenchError(f"plan path step {a} -> {b} is not a forward move along heading {h0}")
-    return float(plan.motion["move_time_s"]) * math.hypot(dr, dc)
+    else:
+        step = forward_step(h0, H)
+        if step is None:
+            raise GasbenchError(f"plan path step {a} -> {b} moves along heading {h0} ({360 * h0 / H:g}°), off the "
+                                "45° lattice; the robot moves only along headings that are multiples of 45°")
+        if (r1 - r0, c1 - c0) != step:
+            raise GasbenchError(f"plan path step {a} -> {b} is not a forward move along heading {h0}")
+    return step_time(a, b, plan.motion["move_time_s"], plan.motion["rotate_time_s"])
 
 
 def _check_sensing(plan: Plan, sensor: TDLAS) -> tuple[float, float, float]:
