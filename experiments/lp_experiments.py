@@ -2,13 +2,14 @@
 
 Usage: ``python experiments/lp_experiments.py COMMAND INSTANCE...`` with COMMAND one of
 build, check, bench CLASS, solvers, batches, seeds, near-seeds, phases, rounds, node-ab,
-primal-ab; INSTANCE is indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°),
+primal-ab, cg-primal-ab; INSTANCE is indoor, outdoor or SIZE_RADIUS[_SEED] (a random map, φ = 180°),
 e.g. 70_30_0.
 ``node-limits SIZE...`` takes map sizes instead and runs fig7's maps of those sizes.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import pickle
 import sys
@@ -309,18 +310,21 @@ def node_ab(name: str) -> None:
               flush=True)
 
 
-def primal_ab(name: str) -> None:
+def primal_ab(name: str, backend: str = "highs") -> None:
     """conv-SPP with the re-weighted LPs re-solved by primal simplex from the last basis
     (the default) against HiGHS's dual simplex there, in one process, the order
     alternating between instances: seconds per phase [s], the simplex iterations of all
     LPs, and whether the selections agree (the LPs are degenerate, so the two may end at
-    different optima)."""
+    different optima).  ``backend`` ``highs-cg`` compares the column-generation LP's
+    primal solves instead."""
     import functools
 
     import gasbench.planners.cover as cover
     import gasbench.planners.lp as lpmod
-    from gasbench.planners.lp import RowColumnGenerationLP
 
+    attr = {"highs": "RowColumnGenerationLP", "highs-cg": "ColumnGenerationLP"}[backend]
+    cls = getattr(lpmod, attr)
+    options = cover.ConvSPPOptions(backend=cover.LPBackend(backend))
     A, cost, _, _ = instance(name)
     iterations = [0]
     run = lpmod.run_lp
@@ -334,22 +338,23 @@ def primal_ab(name: str) -> None:
     lpmod.run_lp = counted
     try:
         for primal in order:
-            cover.RowColumnGenerationLP = functools.partial(RowColumnGenerationLP, primal_restart=primal)
+            setattr(cover, attr, functools.partial(cls, primal_restart=primal))
             iterations[0] = 0
-            c = cover.conv_spp(A, cost)
+            c = cover.conv_spp(A, cost, options)
             selections[primal] = c.selected
-            print(f"{name} primal restart {primal}: {c.n_selected} selected, first LP {c.trace[0]['seconds']:.2f}s, "
-                  f"re-weighted LPs {sum(r['seconds'] for r in c.trace[1:]):.2f}s, {iterations[0]} simplex "
-                  f"iterations, total {c.timings['total']:.2f}s", flush=True)
+            print(f"{name} {backend} primal restart {primal}: {c.n_selected} selected, first LP "
+                  f"{c.trace[0]['seconds']:.2f}s, re-weighted LPs {sum(r['seconds'] for r in c.trace[1:]):.2f}s, "
+                  f"{iterations[0]} simplex iterations, total {c.timings['total']:.2f}s", flush=True)
     finally:
-        cover.RowColumnGenerationLP = RowColumnGenerationLP
+        setattr(cover, attr, cls)
         lpmod.run_lp = run
-    print(f"{name}: same selection {np.array_equal(selections[True], selections[False])}", flush=True)
+    print(f"{name} {backend}: same selection {np.array_equal(selections[True], selections[False])}", flush=True)
 
 
 COMMANDS = {"build": build, "check": reweight_check, "solvers": solvers, "batches": batches, "seeds": seeds,
             "near-seeds": near_seeds, "phases": phases, "rounds": rounds,
-            "node-limits": node_limits, "node-ab": node_ab, "primal-ab": primal_ab}
+            "node-limits": node_limits, "node-ab": node_ab, "primal-ab": primal_ab,
+            "cg-primal-ab": functools.partial(primal_ab, backend="highs-cg")}
 
 if __name__ == "__main__":
     if len(sys.argv) > 2 and sys.argv[1] == "bench":

@@ -131,6 +131,29 @@ def test_row_column_generation_restarts_new_costs_by_primal_simplex(case, monkey
     assert int(lp.h.getOptionValue("simplex_strategy")[1]) == 1
 
 
+@pytest.mark.parametrize("primal_restart", [True, False])
+def test_column_generation_solves_by_primal_simplex_after_the_first(case, monkeypatch, primal_restart) -> None:
+    """The column-generation master holds every row, so after its first solve each new
+    column set or cost vector leaves the basis primal feasible: primal simplex from then
+    on, and still the optimum; ``primal_restart=False`` keeps the dual throughout."""
+    import gasbench.planners.lp as lpmod
+
+    A, cost, costs, objs = case
+    lp = ColumnGenerationLP(A, cost, batch=5, primal_restart=primal_restart)
+    used: list[int] = []
+    real = lpmod.run_lp
+
+    def spy(h) -> None:
+        used.append(int(h.getOptionValue("simplex_strategy")[1]))
+        real(h)
+
+    monkeypatch.setattr(lpmod, "run_lp", spy)
+    for c, obj in zip(costs, objs, strict=True):
+        _check(lp.solve(c), A, c, obj, 1e-7)
+    assert len(used) > len(costs)  # pricing rounds as well as cost changes
+    assert used == [1] + [4 if primal_restart else 1] * (len(used) - 1)
+
+
 def test_row_column_generation_skips_the_greedy_start_when_given_a_cover(case, monkeypatch) -> None:
     """Columns that cover every row make the greedy start redundant: it is not computed.
     Columns that do not still get it, so the master is feasible for every row set."""

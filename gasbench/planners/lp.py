@@ -165,10 +165,16 @@ class ColumnGenerationLP:
     (so it is feasible), and after each solve every candidate is priced with the row
     duals y (reduced cost t_c - Σ_{k seen by c} y_k, one sparse product); the most
     negative ones join the master, until none is negative.  The master is kept and
-    warm-started across pricing rounds and across the re-weighting iterations.
+    warm-started across pricing rounds and across the re-weighting iterations.  It holds
+    every row, so neither new columns nor new costs make its last basis primal
+    infeasible: every solve after the first is by primal simplex from that basis
+    (``primal_restart=False`` keeps HiGHS's default dual simplex, for comparisons).
+    Measured in one run (``python experiments/lp_experiments.py cg-primal-ab indoor
+    70_30_0 outdoor``): conv-SPP on this back end 27 s against 53 s on a 70 x 70 map and
+    28 s against 40 s on outdoor, still slower than row and column generation.
     """
 
-    def __init__(self, A: sp.csc_matrix, cost: np.ndarray, batch: int = 0):
+    def __init__(self, A: sp.csc_matrix, cost: np.ndarray, batch: int = 0, primal_restart: bool = True):
         self.A = sp.csc_matrix(A)
         self.AT = self.A.T.tocsr()
         self.n = self.A.shape[1]
@@ -180,6 +186,8 @@ class ColumnGenerationLP:
         self.h = highs()
         pass_cover_model(self.h, sub, np.asarray(cost, float)[start], integer=False)
         self.batch = batch or max(200, self.A.shape[0] // 4)
+        self.primal_restart = primal_restart
+        self.rounds = 0  # master solves so far
 
     def _add(self, cols: np.ndarray, c: np.ndarray) -> None:
         sub = self.A[:, cols]
@@ -194,7 +202,10 @@ class ColumnGenerationLP:
         m = np.asarray(self.master, dtype=np.int32)
         self.h.changeColsCost(m.size, np.arange(m.size, dtype=np.int32), c[m])
         while True:
+            if self.rounds == 1 and self.primal_restart:  # from now on the basis stays primal feasible
+                self.h.setOptionValue("simplex_strategy", PRIMAL_SIMPLEX)
             run_lp(self.h)
+            self.rounds += 1
             sol = self.h.getSolution()
             y = np.asarray(sol.row_dual)
             reduced = c - self.AT @ y
