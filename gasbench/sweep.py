@@ -74,7 +74,7 @@ from typing import Any
 import yaml
 
 from gasbench import package_versions
-from gasbench.errors import GasbenchError, did_you_mean, load_yaml, read_text
+from gasbench.errors import GasbenchError, did_you_mean, load_yaml, read_text, writable_folder
 
 __all__ = [
     "KINDS",
@@ -196,9 +196,10 @@ def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
         if n > MAX_RANGE_VALUES:
             raise GasbenchError(f"{where}: grid '{key}': range {raw!r} has {n} values; at most "
                                 f"{MAX_RANGE_VALUES} (a larger step, or split the sweep)")
-        vals = [start + i * step for i in range(n)]
         if all(isinstance(v, int) for v in nums):
-            vals = [int(v) for v in vals]
+            vals = [int(start + i * step) for i in range(n)]
+        else:  # 12 significant digits: 1.0 + 7 * 0.1 is 1.7 (the task id a list [1.7] gets), not 1.7000000000000002
+            vals = [float(f"{start + i * step:.12g}") for i in range(n)]
         return tuple(vals)
     bad = _non_finite(raw)
     if bad is not None:
@@ -387,11 +388,14 @@ def task_id(kind: str, scenario_dict: dict[str, Any], params: dict[str, Any], pl
 def _resolve_scenario(name: str, spec: SweepSpec):
     from gasbench.scenario import load_scenario
 
-    if name.endswith((".yaml", ".yml")) and spec.path and not Path(name).is_absolute():
-        local = Path(spec.path).parent / name
-        if local.exists():
-            return load_scenario(local)
-    return load_scenario(name)
+    try:
+        if name.endswith((".yaml", ".yml")) and spec.path and not Path(name).is_absolute():
+            local = Path(spec.path).parent / name
+            if local.exists():
+                return load_scenario(local)
+        return load_scenario(name)
+    except GasbenchError as exc:
+        raise GasbenchError(f"{spec.path or spec.name}: scenarios: {exc}") from None
 
 
 _FILE_KEYS = ("map.ros", "map.pipes")
@@ -414,6 +418,20 @@ def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[
     return out
 
 
+def _check_trial_keys(spec: SweepSpec, keys: list[str], where: str) -> None:
+    """Refuse grid axes over ``trials.seed`` / ``trials.count`` that would have no effect:
+    on plan tasks (no trials), or where the spec's own ``seeds`` / ``trials`` decide."""
+    for key, own in (("trials.seed", "seeds"), ("trials.count", "trials")):
+        if key not in keys:
+            continue
+        if spec.kind != "run":
+            raise GasbenchError(f"{where}: grid '{key}' has no effect on kind '{spec.kind}' tasks (plans "
+                                "have no trials); sweep it in a kind 'run' spec")
+        if getattr(spec, own):
+            raise GasbenchError(f"{where}: grid '{key}' and the spec's '{own}' both set the trials; "
+                                f"keep one of them")
+
+
 def expand(spec: SweepSpec) -> list[Task]:
     """All tasks of a spec, in a fixed order (scenario, grid block, grid product, planner,
     seed); duplicates (same id) kept once.  Every combination is validated against the
@@ -427,15 +445,17 @@ def expand(spec: SweepSpec) -> list[Task]:
         if spec.overrides:
             base = apply_overrides(base, _spec_files(spec.overrides, spec, f"{where}: overrides"),
                                    where=f"{where}: overrides")
-        seeds = spec.seeds or (base.trials.seed,)
-        n_trials = (spec.trials or base.trials.count) if spec.kind == "run" else 0
         for block in spec.grid:
             keys = [k for k in block if k != BLOCK_PLANNERS]
+            _check_trial_keys(spec, keys, where)
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
                 label = ", ".join(f"{k}={v!r}" for k, v in params.items())
                 given = _spec_files(params, spec, f"{where}: grid ({label})")
                 scenario = apply_overrides(base, given, where=f"{where}: grid ({label})") if params else base
+                # The trial seeds and count of this combination (a grid may sweep them).
+                seeds = spec.seeds or (scenario.trials.seed,)
+                n_trials = (spec.trials or scenario.trials.count) if spec.kind == "run" else 0
                 sd = json.loads(json.dumps(scenario.to_dict()))
                 params = json.loads(json.dumps(params))
                 for planner in spec.block_planners(block):
@@ -1083,7 +1103,7 @@ def _executor_for_args(args: argparse.Namespace) -> tuple[ExecutorLike, str, int
             raise GasbenchError("--scheduler needs Dask distributed: pip install 'gasbench[dist]'") from None
         try:
             client = Client(args.scheduler, timeout="15s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: an address Dask cannot parse
             raise GasbenchError(f"cannot connect to the Dask scheduler at {args.scheduler}: {exc}") from None
         threads = sum(client.nthreads().values()) or 1
         return client.get_executor(pure=False), f"dask {args.scheduler} ({threads} threads)", 2 * threads, \
@@ -1107,6 +1127,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if args.max_tasks is not None and args.max_tasks < 1:
         raise GasbenchError(f"--max-tasks must be >= 1, got {args.max_tasks}")
+    writable_folder(out, "sweep folder")
     previous = None
     if (out / LEDGER_NAME).exists():
         with Ledger(out / LEDGER_NAME, readonly=True) as led:
@@ -1116,9 +1137,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         extra = sum(tid not in ids for tid in have)
         print(f"resuming {out}: {sum(t.id in have for t in tasks)} of {n_plan} task(s) already recorded"
               + (f"; {extra} recorded task(s) are not in this spec" if extra else ""), file=sys.stderr)
-        if previous and previous.get("spec", {}).get("name") not in (None, spec.name):
-            print(f"note: the folder was made by sweep '{previous['spec']['name']}', now '{spec.name}'",
-                  file=sys.stderr)
+        made_by = previous.get("spec", {}) if previous else {}
+        if made_by.get("name") not in (None, spec.name) or made_by.get("kind") not in (None, spec.kind):
+            # One folder, one sweep: its report summarises one kind over one set of axes.
+            raise GasbenchError(f"{out}: this folder holds sweep '{made_by.get('name')}' ({made_by.get('kind')} "
+                                f"tasks), not '{spec.name}' ({spec.kind}); give this sweep its own --out")
     executor, name, window, cleanup = _executor_for_args(args)
     meta = {"spec": {"spec": spec.to_dict(), "path": spec.path}, "versions": package_versions(),
             "tasks": len(tasks), "kind": spec.kind, "swept": spec.swept_keys}

@@ -168,6 +168,15 @@ def test_ranges_blocks_and_products():
     assert spec.swept_keys == ["map.random.n", "map.random.seed", "sensing.fov_deg"]
 
 
+def test_a_float_range_has_the_values_as_written():
+    """{start: 1.0, stop: 2.0, step: 0.1} is 1.0, 1.1, ..., 2.0 (not 1.7000000000000002), so
+    the task of 1.7 is the one a list [1.7] gives and is not run twice."""
+    spec = _spec(grid={"sensor.background_ppm_m": {"start": 1.0, "stop": 2.0, "step": 0.1}})
+    assert spec.grid[0]["sensor.background_ppm_m"] == tuple(round(1.0 + i / 10, 1) for i in range(11))
+    listed = expand(_spec(grid={"sensor.background_ppm_m": [1.7]}))
+    assert listed[0].id in {t.id for t in expand(spec)}
+
+
 def test_task_ids_are_stable_content_hashes():
     a = {t.params["map.random.n"]: t.id for t in expand(_spec())}
     b = {t.params["map.random.n"]: t.id for t in expand(_spec(name="other", grid={"map.random.n": [6, 5]}))}
@@ -208,6 +217,24 @@ def test_run_spec_seeds_and_trials():
     assert [(t.seed, t.trials) for t in tasks] == [(0, 3), (5, 3)]
 
 
+def test_a_grid_over_the_trial_seed_and_count_sets_each_tasks_trials():
+    """``trials.seed`` and ``trials.count`` as grid axes give each task its own trials."""
+    spec = spec_from_dict({"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+                           "grid": {"trials.seed": [0, 50], "trials.count": [1, 3]}})
+    assert sorted((t.seed, t.trials) for t in expand(spec)) == [(0, 1), (0, 3), (50, 1), (50, 3)]
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"kind": "plan", "grid": {"trials.seed": [0, 1]}}, "grid 'trials.seed' has no effect on kind 'plan'"),
+    ({"kind": "run", "seeds": [0], "grid": {"trials.seed": [0, 1]}}, "grid 'trials.seed' and the spec's 'seeds'"),
+    ({"kind": "run", "trials": 2, "grid": {"trials.count": [1, 3]}}, "grid 'trials.count' and the spec's 'trials'"),
+])
+def test_a_grid_over_the_trials_that_would_be_ignored_is_refused(data, message):
+    spec = spec_from_dict({"name": "r", "scenarios": ["random-8"], "planners": ["greedy"], **data})
+    with pytest.raises(GasbenchError, match=re.escape(message)):
+        expand(spec)
+
+
 # -- worker ---------------------------------------------------------------------------
 
 def test_failing_task_becomes_error_row():
@@ -222,7 +249,8 @@ def test_timeout_becomes_timeout_row():
 
     task = dataclasses.replace(expand(_spec(planners=["exact"], grid={"map.random.n": [12]}))[0], timeout_s=1e-3)
     row = run_task(task)
-    assert row["status"] == "timeout" and "timeout" in row["error"]
+    # stopped by the deadline, not found out after the whole ILP had run
+    assert row["status"] == "timeout" and row["error"] == "task exceeded its timeout of 0.001 s"
 
 
 def _site(folder: Path, ascii_map: str) -> Path:
@@ -298,8 +326,9 @@ def test_a_run_task_past_its_timeout_stops_and_is_a_timeout_row():
                            "trials": 300})
     task = dataclasses.replace(expand(spec)[0], timeout_s=0.5)
     row = run_task(task)
-    # the deadline is not swallowed by the per-trial error handling: no "trial failed"
-    assert row["status"] == "timeout" and "timeout of 0.5 s" in row["error"]
+    # the deadline stops the task (not the check after it returned) and is not swallowed by
+    # the per-trial error handling: no "trial failed"
+    assert row["status"] == "timeout" and row["error"] == "task exceeded its timeout of 0.5 s"
 
 
 def test_plan_task_metrics():
@@ -352,6 +381,36 @@ def test_cli_errors(tmp_path, capsys):
     assert main(["sweep", str(SMOKE), "--workers", "0", "--out", str(tmp_path / "w")]) == 2
     assert main(["sweep", str(SMOKE), "--workers", "2", "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "--workers is for local processes" in capsys.readouterr().err
+
+
+def test_an_unusable_sweep_folder_or_scheduler_address_is_one_clear_line(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    assert main(["sweep", str(SMOKE), "--out", str(afile)]) == 2
+    assert f"sweep folder {afile} is a file" in capsys.readouterr().err
+    assert main(["sweep", str(SMOKE), "--out", str(afile / "below")]) == 2
+    assert f"cannot write to sweep folder {afile / 'below'}" in capsys.readouterr().err
+    pytest.importorskip("distributed")
+    assert main(["sweep", str(SMOKE), "--scheduler", "foo://bar", "--out", str(tmp_path / "d")]) == 2
+    assert "cannot connect to the Dask scheduler at foo://bar" in capsys.readouterr().err
+
+
+def test_a_folder_of_another_sweep_is_refused_and_left_as_it_was(tmp_path, capsys):
+    """One folder holds one sweep: its report summarises one kind over one set of axes."""
+    out = tmp_path / "sw"
+    first = tmp_path / "first.yaml"
+    first.write_text(yaml.safe_dump({"name": "first", "kind": "plan", "scenarios": ["random-5"],
+                                     "planners": ["greedy"]}))
+    assert main(["sweep", str(first), "--out", str(out), "--workers", "1"]) == 0
+    before = (out / "results.sqlite").read_bytes()
+    other = tmp_path / "other.yaml"
+    other.write_text(yaml.safe_dump({"name": "other", "kind": "run", "scenarios": ["random-5"],
+                                     "planners": ["greedy"], "trials": 1}))
+    capsys.readouterr()
+    assert main(["sweep", str(other), "--out", str(out), "--workers", "1"]) == 2
+    assert "holds sweep 'first' (plan tasks), not 'other' (run)" in capsys.readouterr().err
+    assert (out / "results.sqlite").read_bytes() == before
+    assert main(["sweep", str(first), "--out", str(out), "--workers", "1"]) == 0  # its own sweep resumes
 
 
 def test_error_rows_do_not_stop_the_sweep(tmp_path):
@@ -824,3 +883,10 @@ def test_a_grid_range_of_millions_of_values_is_refused():
             "grid": {"sensing.radius_m": {"start": 1, "stop": 1e8, "step": 1}}}
     with pytest.raises(GasbenchError, match=r"has 100000000 values; at most 100000"):
         spec_from_dict(spec)
+
+
+def test_an_unknown_scenario_in_a_spec_names_the_spec(tmp_path, capsys):
+    spec = tmp_path / "typo.yaml"
+    spec.write_text(yaml.safe_dump({"name": "typo", "kind": "plan", "scenarios": ["indor"], "planners": ["greedy"]}))
+    assert main(["sweep", str(spec), "--dry-run"]) == 2
+    assert f"{spec}: scenarios: unknown scenario 'indor' (did you mean 'indoor'?)" in capsys.readouterr().err
