@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from gasbench import package_versions
-from gasbench.errors import GasbenchError
+from gasbench.errors import GasbenchError, writable_folder
 
 __all__ = ["main"]
 
@@ -119,6 +119,16 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from gasbench.grid import save_ros_map
 
     scenario = _scenario_from_args(args)
+    # Where the output goes is checked before any work, so a bad path costs nothing.
+    grid_dir = writable_folder(args.save_grid, "--save-grid") if args.save_grid else None
+    target = None
+    if args.save_visibility:
+        target = Path(args.save_visibility)
+        if target.suffix != ".npz":  # numpy would append it
+            target = target.with_name(target.name + ".npz")
+        if target.is_dir():
+            raise GasbenchError(f"--save-visibility {target} is a folder; give a .npz file name")
+        writable_folder(target.parent, "--save-visibility's folder")
     t0 = time.perf_counter()
     grid = scenario.load_grid()
     t_grid = time.perf_counter() - t0
@@ -136,20 +146,14 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     _out(f"nnz(V)        {cands.nnz} ({cands.nnz / max(cands.n, 1):.1f} cells per candidate)")
     _out(f"load time     {t_grid:.3f} s")
     _out(f"build time    {cands.build_seconds:.3f} s")
-    if args.save_grid:
-        folder = Path(args.save_grid)
-        if folder.exists() and not folder.is_dir():
-            raise GasbenchError(f"--save-grid {folder} is a file; give a folder")
-        path = save_ros_map(grid, folder, "grid")
-        _out(f"grid saved    {path}")
-    if args.save_visibility:
-        target = Path(args.save_visibility)
-        if target.suffix != ".npz":  # numpy would append it
-            target = target.with_name(target.name + ".npz")
-        if target.is_dir():
-            raise GasbenchError(f"--save-visibility {target} is a folder; give a .npz file name")
+    if grid_dir is not None:
         try:
-            target.parent.mkdir(parents=True, exist_ok=True)
+            path = save_ros_map(grid, grid_dir, "grid")
+        except OSError as exc:
+            raise GasbenchError(f"cannot write the grid to --save-grid {grid_dir}: {exc.strerror or exc}") from None
+        _out(f"grid saved    {path}")
+    if target is not None:
+        try:
             cands.to_npz(str(target))
         except OSError as exc:
             raise GasbenchError(f"cannot write {target}: {exc.strerror or exc}") from None
@@ -171,14 +175,7 @@ def _fresh_dir(path: Path, force: bool = False) -> Path:
         raise GasbenchError(f"output folder {path} is a file; choose another --out")
     if path.exists() and any(path.iterdir()) and not force:
         raise GasbenchError(f"output folder {path} exists and is not empty; pass --force or choose another --out")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise GasbenchError(f"cannot write to output folder {path}: {exc.strerror or exc}") from None
-    return path
+    return writable_folder(path, "output folder")
 
 
 def _print_plan_summary(res) -> None:
@@ -557,6 +554,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _COMMANDS[args.command](args)
     except GasbenchError as exc:
         print(f"gasbench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # e.g. a map far too large for this machine
+        print(f"gasbench {args.command}: error: out of memory ({exc or 'no details'}); a smaller map, a coarser "
+              "grid or a shorter sensing radius needs less", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"gasbench {args.command}: interrupted", file=sys.stderr)

@@ -86,6 +86,23 @@ def read_text(path: str | os.PathLike, what: str) -> str:
                             "is it the right file?") from None
 
 
+def writable_folder(path: str | os.PathLike, what: str) -> Path:
+    """The folder ``path``, created if missing and checked writable, or a
+    :class:`GasbenchError` naming it and ``what`` it is for (e.g. "--out") when it is a
+    file or cannot be created or written."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise GasbenchError(f"{what} {p} is a file; give a folder")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise GasbenchError(f"cannot write to {what} {p}: {exc.strerror or exc}") from None
+    return p
+
+
 def require_finite(name: str, value: object) -> float:
     """``float(value)``, or a :class:`GasbenchError` naming ``name`` if it is not a finite number
     (``True``/``False`` are not numbers here)."""

@@ -88,7 +88,11 @@ def test_output_paths_that_are_files_are_named_before_any_work(tmp_path, capsys)
     assert main(["plan", "random-6", "--out", str(afile)]) == 2
     assert "afile is a file" in capsys.readouterr().err
     assert main(["inspect", "random-6", "--save-grid", str(afile)]) == 2
-    assert "--save-grid" in capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert "--save-grid" in captured.err and "candidates" not in captured.out  # refused before the build
+    assert main(["inspect", "random-6", "--save-visibility", str(afile / "V")]) == 2
+    captured = capsys.readouterr()
+    assert "--save-visibility" in captured.err and "candidates" not in captured.out
     assert main(["bench", "visibility", "--sizes", "3", "--csv", str(tmp_path)]) == 2
     captured = capsys.readouterr()
     assert "it is a folder" in captured.err and "nnz" not in captured.out  # refused before the benchmark
@@ -176,3 +180,15 @@ def test_every_way_in_checks_the_time_limit(capsys):
             call()
     assert main(["compare", "random-6", "--planners", "exact", "--trials", "1", "--time-limit", "nan"]) == 2
     assert "--time-limit must be a finite number of seconds > 0, got nan" in capsys.readouterr().err
+
+
+def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, capsys):
+    import gasbench.candidates as candidates
+
+    def huge(*args, **kwargs):
+        raise MemoryError("Unable to allocate 74.5 GiB")
+
+    monkeypatch.setattr(candidates, "build_candidates", huge)
+    assert main(["inspect", "random-6"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "out of memory (Unable to allocate 74.5 GiB)" in err and "smaller map" in err
