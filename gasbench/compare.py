@@ -138,10 +138,11 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
             t0 = time.perf_counter()
             res = plan_scenario(scenario, planner=name, tour=tour, time_limit=time_limit, problem=problem)
             planning = time.perf_counter() - t0
-        except GasbenchError as exc:
-            row.update({"status": "error", "error": str(exc)})
+        except Exception as exc:  # a planner's bug must not take the others' results with it
+            message = str(exc) if isinstance(exc, GasbenchError) else f"{type(exc).__name__}: {exc}"
+            row.update({"status": "error", "error": message})
             rows.append(row)
-            say(f"{name}: planning failed: {exc}")
+            say(f"{name}: planning failed: {message}")
             done()
             continue
         plan = res.plan

@@ -66,7 +66,7 @@ def test_make_by_scenario_path():
 
 def _rollout(env, seed, n_steps=6):
     obs, info = env.reset(seed=seed)
-    env.action_space.seed(seed)
+    env.action_space.seed(int(seed))  # the action space takes Python ints only
     out = [(obs, info)]
     for _ in range(n_steps):
         a = env.action_space.sample(mask=info["action_mask"])
@@ -262,6 +262,17 @@ def test_reset_options_must_be_a_dict_with_an_integer_start(rooms):
     env.reset(seed=0, options={})
     assert env.pose_node == env.problem.start
     env.close()
+
+
+def test_a_numpy_integer_seed_is_the_same_seed(rooms):
+    """A seed drawn with numpy (``np.int64``) passes the env's check and gives the same
+    rollout as the Python int."""
+    from gymnasium.utils.env_checker import data_equivalence
+
+    a, b = make(rooms), make(rooms)
+    assert data_equivalence(_rollout(a, np.int64(3)), _rollout(b, 3), exact=True)
+    a.close()
+    b.close()
 
 
 @pytest.mark.parametrize("seed", [-1, "7", 1.5, True])

@@ -148,9 +148,10 @@ def test_compare_library_and_table():
     assert t["planner"].tolist() == ["conv-spp", "greedy", "next-best-smell", "lawnmower", "random"]
     assert (t["status"] == "ok").all() and (t["coverage"] == 1.0).all()
     assert t["online_mission_time_s"].isna().tolist() == [True, True, False, False, False]
-    # every planner met the same leaks
-    per = res.trials.groupby("planner")["sources"].apply(list)
-    assert len({tuple(v) for v in per}) == 1
+    # every planner met the same leaks: the same trial seeds, hence the same wind and sources
+    drawn = ["seed", "sources", "wind_speed_m_s", "wind_direction_deg", "stability"]
+    per = res.trials.groupby("planner")[drawn].apply(lambda f: tuple(map(tuple, f.to_numpy())))
+    assert len(per) == 5 and len(set(per)) == 1
     assert res.seeds == (0, 1)
     conv = plan_scenario(s, planner="conv-spp").plan
     assert t.loc[0, "mission_time_s"] == pytest.approx(conv.mission_time_s)
@@ -158,6 +159,24 @@ def test_compare_library_and_table():
     assert md.count("\n") == 6 and "| conv-spp |" in md
     fig = plot_comparison(t)
     assert len(fig.axes) == 5
+
+
+def test_compare_keeps_going_when_a_planner_crashes(monkeypatch):
+    """A planner's bug (not a GasbenchError) is that planner's error row, naming the
+    exception; the others still run."""
+    import gasbench.pipeline as pipeline
+
+    real = pipeline.plan_scenario
+
+    def plan_or_crash(scenario, planner, **kw):
+        if planner == "random":
+            raise RuntimeError("index out of range")
+        return real(scenario, planner=planner, **kw)
+
+    monkeypatch.setattr(pipeline, "plan_scenario", plan_or_crash)
+    t = compare(load_scenario("random-8"), ["random", "greedy"], trials=1).table
+    assert t["status"].tolist() == ["error", "ok"]
+    assert t.loc[0, "error"] == "RuntimeError: index out of range"
 
 
 def test_compare_keeps_going_when_a_planner_fails(monkeypatch):

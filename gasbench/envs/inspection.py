@@ -176,7 +176,7 @@ class InspectionEnv(gym.Env[dict[str, np.ndarray], np.int64]):
         if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
                                  or seed < 0):
             raise GasbenchError(f"reset seed must be None or a whole number >= 0, got {seed!r}")
-        super().reset(seed=seed)
+        super().reset(seed=None if seed is None else int(seed))  # Gymnasium takes Python ints only
         opts = dict(options or {})
         start = opts.pop("start", self.problem.start)
         if opts:
