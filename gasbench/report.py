@@ -6,15 +6,25 @@
   the stage timings as ``time_<stage>_s``, status, error, duration, worker;
 * ``trials.csv`` (run sweeps): one row per simulated trial, with its task's parameters;
 * ``summary.csv``: tasks grouped by scenario, swept conditions and planner;
-* figures: plan sweeps draw paper Fig. 7(a) (configurations: LP lower bound, conv-SPP,
-  exact, greedy vs map size) and Fig. 7(b) (cover computation time, mean with min–max
-  band, log axis); run sweeps draw detection rate, false positives and false negatives
-  per trial against each swept parameter.
+* ``table1.md`` (run sweeps of at most 6 tasks): paper Table I of each task's trials,
+  also printed in the report text;
+* figures: plan sweeps draw paper Fig. 7(a) ``fig7a_configurations.png`` (configurations:
+  LP lower bound, conv-SPP, exact, greedy vs map size) and Fig. 7(b) ``fig7b_time.png``
+  (cover computation time, mean with min–max band, log axis); run sweeps draw detection
+  rate, false positives and false negatives per trial against each swept parameter
+  with more than one value, ``detection_<key>.png`` (the key's dots as ``_``).  Several
+  scenarios are never pooled: Fig. 7 gets a panel per scenario, the detection figures a
+  line per scenario and planner.
 
 Replicates (``map.random.seed``, the trial seed) are averaged over; every other swept key
-is a condition.  Only ``ok`` rows enter means; failures are counted in the summary and
-in the figure titles.  Figures are built on :class:`matplotlib.figure.Figure` directly,
-so no backend is chosen here.
+is a condition.  A swept ``null`` is a condition of its own, shown as ``none``; ``·``
+marks a key that the task's grid block does not sweep (one-at-a-time blocks).
+
+``ok`` tasks enter the means, and so does a run task some of whose trials failed (status
+``error``; its metrics are over the trials that finished): the summary counts the failed
+trials in ``trials_failed``, and tasks without results (e.g. the plan failed) in
+``failed``, as do the figure titles.  Figures are built on
+:class:`matplotlib.figure.Figure` directly, so no backend is chosen here.
 """
 
 from __future__ import annotations
@@ -22,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,10 +55,18 @@ PLANNER_STYLE = {  # paper Fig. 7 legend order and colours
     "greedy": ("greedy", "#d62728", "^"),
 }
 LOWER_BOUND_STYLE = ("lower bound (LP)", "#7f7f7f", "")
+#: A swept ``null`` in the tables and figures ("null" and "None" would read back as NaN
+#: with pandas' ``read_csv``).
+NULL = "none"
+#: A key the task's grid block does not sweep, in ``summary.csv``.
+UNSET = "·"
 
 
 def _scalar(v: Any) -> Any:
-    """Lists/dicts (e.g. a wind-speed range) as compact JSON so they can be grouped."""
+    """Lists/dicts (e.g. a wind-speed range) as compact JSON so they can be grouped; a
+    swept ``None`` as :data:`NULL`, apart from NaN (the key not swept in the block)."""
+    if v is None:
+        return NULL
     return json.dumps(v) if isinstance(v, (list, dict)) else v
 
 
@@ -97,6 +115,23 @@ def condition_keys(df: pd.DataFrame, swept: Sequence[str]) -> list[str]:
     return [k for k in swept if k not in REPLICATE_KEYS and k in df.columns]
 
 
+def _has_results(df: pd.DataFrame) -> pd.Series:
+    """Rows that enter means: ``ok`` tasks, and run tasks with status ``error`` because
+    some (not all) of their trials failed; their metrics are over the trials that finished."""
+    used = df["status"] == "ok"
+    if "trials_ok" in df.columns:
+        used |= (df["status"] == "error") & (pd.to_numeric(df["trials_ok"], errors="coerce") > 0)
+    return used
+
+
+def _trials_failed(df: pd.DataFrame) -> pd.Series:
+    """Failed trials per row of a run sweep (0 where the task recorded no trial counts)."""
+    if not {"trials", "trials_ok"} <= set(df.columns):
+        return pd.Series(0, index=df.index)
+    failed = pd.to_numeric(df["trials"], errors="coerce") - pd.to_numeric(df["trials_ok"], errors="coerce")
+    return failed.fillna(0).astype(int)
+
+
 def _group_keys(df: pd.DataFrame, swept: Sequence[str]) -> list[str]:
     keys = ["scenario"] if df["scenario"].nunique() > 1 else []
     return [*keys, *condition_keys(df, swept), "planner"]
@@ -105,20 +140,23 @@ def _group_keys(df: pd.DataFrame, swept: Sequence[str]) -> list[str]:
 def summarize(df: pd.DataFrame, swept: Sequence[str]) -> pd.DataFrame:
     """Tasks grouped by scenario (if several), swept conditions and planner.
 
-    Plan sweeps: mean configurations, LP lower bound, mission time, cover time (mean and
-    max).  Run sweeps: summed sources / detections, detection rate, FP and FN per trial.
+    ``tasks`` counts every task of a group, ``failed`` those without results.  Plan sweeps:
+    mean configurations, LP lower bound, mission time, cover time (mean and max).  Run
+    sweeps: summed trials that finished (``trials_ok``) and failed (``trials_failed``),
+    sources / detections, detection rate, FP and FN per finished trial.
     """
     if df.empty:
         return pd.DataFrame()
     keys = _group_keys(df, swept)
     work = df.copy()
     for k in keys:  # NaN keys (one-at-a-time blocks) must still group
-        work[k] = work[k].astype(object).where(work[k].notna(), "·")
-    ok = work["status"] == "ok"
-    work["_failed"] = (~ok).astype(int)
+        work[k] = work[k].astype(object).where(work[k].notna(), UNSET)
+    used = _has_results(work)
+    work["_failed"] = (~used).astype(int)
+    work["_trials_failed"] = _trials_failed(work)
     g = work.groupby(keys, sort=True, dropna=False)
     out = pd.DataFrame({"tasks": g.size(), "failed": g["_failed"].sum()})
-    good = work[ok].groupby(keys, sort=True, dropna=False)
+    good = work[used].groupby(keys, sort=True, dropna=False)
     kind = str(df["kind"].iloc[0])
     if kind == "plan":
         for col, agg, name in (("configurations", "mean", "configurations"),
@@ -134,6 +172,8 @@ def summarize(df: pd.DataFrame, swept: Sequence[str]) -> pd.DataFrame:
         for col in ("trials_ok", "sources", "detected", "false_positives", "false_negatives", "below_limit"):
             if col in work.columns:
                 out[col] = good[col].sum()
+        if "trials_ok" in out.columns:  # over every task: a task whose trials all failed counts them too
+            out.insert(out.columns.get_loc("trials_ok") + 1, "trials_failed", g["_trials_failed"].sum())
         if {"sources", "detected"} <= set(out.columns):
             out["detection_rate"] = out["detected"] / out["sources"].replace(0, np.nan)
             out["fp_per_trial"] = out["false_positives"] / out["trials_ok"].replace(0, np.nan)
@@ -179,7 +219,7 @@ def _label(key: str, value: Any) -> str:
 
 
 def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = False) -> None:
-    ok = df[df["status"] == "ok"]
+    ok = df[_has_results(df)]
     if ok.empty or metric not in ok:  # every task failed: an empty panel (its title says so)
         ax.set_xlabel(_short(x))
         return
@@ -207,7 +247,10 @@ def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = Fals
 
 def plot_fig7(df: pd.DataFrame, x: str, panel_keys: Sequence[str], metric: str = "configurations") -> Figure:
     """Paper Fig. 7: ``configurations`` (a) or ``time_cover_s`` (b, log axis, min–max band)
-    against ``x``, one panel per combination of ``panel_keys`` (e.g. r and φ)."""
+    against ``x``, one panel per combination of ``panel_keys`` (e.g. r and φ) and, when
+    ``df`` holds several, per scenario."""
+    if "scenario" in df.columns and df["scenario"].nunique() > 1 and "scenario" not in panel_keys:
+        panel_keys = ["scenario", *panel_keys]
     panels = _panels(df, panel_keys)
     ncols = min(2, len(panels))
     nrows = math.ceil(len(panels) / ncols)
@@ -215,9 +258,9 @@ def plot_fig7(df: pd.DataFrame, x: str, panel_keys: Sequence[str], metric: str =
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
     for ax, (title, sub) in zip(axes, panels, strict=False):
         _plan_axis(sub, ax, x, metric, log=metric != "configurations")
-        failed = int((sub["status"] != "ok").sum())
+        failed = int((~_has_results(sub)).sum())
         notes = [f"{failed} task(s) failed"] if failed else []
-        exact = sub[(sub["status"] == "ok") & (sub["planner"] == "exact")]
+        exact = sub[_has_results(sub) & (sub["planner"] == "exact")]
         if metric == "time_cover_s" and len(exact) and "cover_status" in exact:
             n_lim = int((exact["cover_status"] == "time_limit").sum())
             notes.append(f"exact: {n_lim}/{len(exact)} at time limit")
@@ -246,21 +289,37 @@ def _as_number(v: Any) -> Any:
     return v
 
 
+def _scenarios(df: pd.DataFrame) -> list[Any]:
+    """The scenarios of ``df`` in order (``[None]`` for a frame without the column)."""
+    return sorted(set(df["scenario"])) if "scenario" in df.columns else [None]
+
+
 def _detection_axes(df: pd.DataFrame, key: str, axes: Sequence[Axes]) -> None:
-    ok = df[(df["status"] == "ok") & df[key].notna()].copy()
+    """One line per scenario and planner (planner colours when there is one scenario;
+    several get a colour per line and the scenario in the label)."""
+    ok = df[_has_results(df) & df[key].notna()].copy()
     mapped = ok[key].map(_as_number)
     if _is_numeric(mapped.tolist()):
         ok[key] = mapped
     values = list(dict.fromkeys(ok[key].tolist()))
     numeric = _is_numeric(values)
-    for planner in sorted(set(ok["planner"])):
+    scenarios = _scenarios(ok)
+    lines = [(sc, p) for sc in scenarios for p in sorted(set(ok["planner"]))]
+    for i, (scenario, planner) in enumerate(lines):
         rows = ok[ok["planner"] == planner]
+        if scenario is not None:
+            rows = rows[rows["scenario"] == scenario]
+        if rows.empty:
+            continue
         cols = ["sources", "detected", "false_positives", "false_negatives", "trials_ok"]
         limit = "below_limit" in rows.columns and rows["below_limit"].notna().all()
         g = rows.groupby(key, sort=False)[cols + (["below_limit"] if limit else [])].sum()
         g = g.reindex(sorted(g.index) if numeric else [v for v in values if v in g.index])
-        xs = g.index.to_numpy(dtype=float) if numeric else np.arange(len(g))
+        # categories sit at their place among every line's values, so lines with gaps still align
+        xs = g.index.to_numpy(dtype=float) if numeric else np.array([values.index(v) for v in g.index], dtype=float)
         label, color, marker = PLANNER_STYLE.get(planner, (planner, None, "x"))
+        if len(scenarios) > 1:
+            label, color = f"{label}, {scenario}", f"C{i % 10}"
         trials = g["trials_ok"].replace(0, np.nan)
         for ax, ys in zip(axes, (g["detected"] / g["sources"].replace(0, np.nan), g["false_positives"] / trials,
                                  g["false_negatives"] / trials), strict=True):
@@ -269,9 +328,9 @@ def _detection_axes(df: pd.DataFrame, key: str, axes: Sequence[Axes]) -> None:
             ceiling = 1.0 - g["below_limit"] / g["sources"].replace(0, np.nan)
             axes[0].plot(xs, ceiling.to_numpy(dtype=float), lw=8, alpha=0.25, color=color, zorder=1,
                          solid_capstyle="round", label=f"{label}: share of leaks above the sensor's limit")
-        if not numeric:
-            for ax in axes:
-                ax.set_xticks(xs, [str(v) for v in g.index], rotation=20, fontsize=8)
+    if not numeric:
+        for ax in axes:
+            ax.set_xticks(np.arange(len(values)), [str(v) for v in values], rotation=20, fontsize=8)
     for ax, name in zip(axes, ("detection rate", "false positives per trial", "false negatives per trial"),
                         strict=True):
         ax.set_xlabel(_short(key))
@@ -281,17 +340,24 @@ def _detection_axes(df: pd.DataFrame, key: str, axes: Sequence[Axes]) -> None:
 
 
 def plot_detection(df: pd.DataFrame, key: str) -> Figure:
-    """Detection rate, FP and FN per trial against one swept parameter (run sweeps)."""
+    """Detection rate, FP and FN per trial against one swept parameter (run sweeps); a
+    line per planner and, when ``df`` holds several, per scenario.  The title counts the
+    finished trials per point, the failed trials and the tasks without results."""
     fig = Figure(figsize=(13, 3.6), layout="constrained")
     axes = fig.subplots(1, 3)
     _detection_axes(df, key, axes)
-    axes[0].legend(fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:  # nothing to label when every task failed
+        axes[0].legend(fontsize=8)
     sub = df[df[key].notna()]
-    failed = int((sub["status"] != "ok").sum())
-    per_point = sub.groupby([key, "planner"])["trials_ok"].sum() if "trials_ok" in sub else pd.Series(dtype=int)
+    used = sub[_has_results(sub)]
+    failed = int(len(sub) - len(used))
+    trials_failed = int(_trials_failed(sub).sum())
+    by = [k for k in ("scenario", key, "planner") if k in used.columns]
+    per_point = used.groupby(by)["trials_ok"].sum() if "trials_ok" in used else pd.Series(dtype=int)
     n = f"{int(per_point.min())}" if len(per_point) and per_point.min() == per_point.max() else \
         (f"{int(per_point.min())}–{int(per_point.max())}" if len(per_point) else "0")
     fig.suptitle(f"{_short(key)}: {n} trial(s) per point"
+                 + (f", {trials_failed} trial(s) failed" if trials_failed else "")
                  + (f", {failed} task(s) failed" if failed else ""), fontsize=11)
     return fig
 
@@ -321,9 +387,23 @@ def _wall_text(meta: dict[str, Any], df: pd.DataFrame) -> str:
             f"Σ task durations {busy:.1f} s")
 
 
+def _save(files: list[Path], path: Path, write: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+    """``write(path, *args, **kwargs)`` and note ``path`` in ``files``; a path that cannot
+    be written is a :class:`GasbenchError` naming it."""
+    try:
+        write(path, *args, **kwargs)
+    except OSError as exc:
+        raise GasbenchError(f"cannot write {path}: {exc.strerror or exc}; choose another --out") from None
+    files.append(path)
+
+
 def write_report(directory: str | Path, out: str | Path | None = None, figures: bool = True,
                  dpi: int = 110) -> Report:
-    """Export CSV, summarise and draw the figures of a sweep folder (see module doc)."""
+    """Export CSV, summarise and draw the figures of a sweep folder (see module doc).
+
+    Raises :class:`GasbenchError` for a folder without a ledger or with no finished task,
+    and for an ``out`` folder that cannot be created or written.
+    """
     directory = Path(directory)
     out = Path(out) if out is not None else directory
     df, meta = load_results(directory)
@@ -337,11 +417,9 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
         raise GasbenchError(f"cannot create the report folder {out}: {exc.strerror or exc}") from None
     swept = list(meta["swept"] or [])
     files: list[Path] = []
-    df.to_csv(out / "results.csv", index=False)
-    files.append(out / "results.csv")
+    _save(files, out / "results.csv", df.to_csv, index=False)
     summary = summarize(df, swept)
-    summary.to_csv(out / "summary.csv", index=False)
-    files.append(out / "summary.csv")
+    _save(files, out / "summary.csv", summary.to_csv, index=False)
     kind = str(df["kind"].iloc[0])
     name = str(df["sweep"].iloc[0])
     counts = df["status"].value_counts().to_dict()
@@ -353,14 +431,15 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
         lines.append(summary.to_string(index=False))
     bad = df[df["status"] != "ok"]
     if len(bad):
-        lines += ["", f"failed tasks ({len(bad)}):"]
+        kept = int(_has_results(bad).sum())
+        lines += ["", f"failed tasks ({len(bad)}"
+                  + (f"; {kept} kept in the summary with the trials that finished" if kept else "") + "):"]
         lines += [f"  {r.task_id} {r.planner} [{r.status}] {r.error}" for r in bad.head(10).itertuples()]
     conds = condition_keys(df, swept)
     if kind == "run":
         trials = load_trials(directory)
         if len(trials):
-            trials.to_csv(out / "trials.csv", index=False)
-            files.append(out / "trials.csv")
+            _save(files, out / "trials.csv", trials.to_csv, index=False)
         if 0 < df["task_id"].nunique() <= 6 and len(trials):
             from gasbench.evaluate import table1
 
@@ -369,8 +448,7 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
                 row = df[df["task_id"] == tid].iloc[0]
                 md.append(f"## {row['scenario']}, {row['planner']}, seeds {int(row['seed'])}.."
                           f"{int(row['seed']) + int(row['n_trials']) - 1}\n\n{table1(sub.reset_index(drop=True))}\n")
-            (out / "table1.md").write_text("# Table I\n\n" + "\n".join(md))
-            files.append(out / "table1.md")
+            _save(files, out / "table1.md", Path.write_text, "# Table I\n\n" + "\n".join(md))
             lines += ["", *md]
     if figures:
         if kind == "plan":
@@ -383,13 +461,10 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
                 panel_keys = [k for k in conds if k != x and sub[k].notna().any()]
                 for metric, fname in (("configurations", "fig7a_configurations.png"),
                                       ("time_cover_s", "fig7b_time.png")):
-                    fig = plot_fig7(sub, x, panel_keys, metric)
-                    fig.savefig(out / fname, dpi=dpi)
-                    files.append(out / fname)
+                    _save(files, out / fname, plot_fig7(sub, x, panel_keys, metric).savefig, dpi=dpi)
         else:
             for key in conds:
                 if df[key].nunique() > 1:
                     fname = f"detection_{key.replace('.', '_')}.png"
-                    plot_detection(df, key).savefig(out / fname, dpi=dpi)
-                    files.append(out / fname)
+                    _save(files, out / fname, plot_detection(df, key).savefig, dpi=dpi)
     return Report("\n".join(lines), files, df, summary)

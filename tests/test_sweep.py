@@ -890,3 +890,104 @@ def test_an_unknown_scenario_in_a_spec_names_the_spec(tmp_path, capsys):
     spec.write_text(yaml.safe_dump({"name": "typo", "kind": "plan", "scenarios": ["indor"], "planners": ["greedy"]}))
     assert main(["sweep", str(spec), "--dry-run"]) == 2
     assert f"{spec}: scenarios: unknown scenario 'indor' (did you mean 'indoor'?)" in capsys.readouterr().err
+
+
+# -- report: partial failures, scenarios, swept nulls, unwritable folders ----------------
+
+def _report(tmp_path: Path, spec: dict) -> tuple[Path, pd.DataFrame]:
+    """Run ``spec`` into ``tmp_path/sweep``, report it to ``tmp_path/rep``; (rep, summary.csv)."""
+    run_sweep(expand(spec_from_dict(spec)), tmp_path / "sweep", workers=1)
+    assert main(["report", str(tmp_path / "sweep"), "--out", str(tmp_path / "rep")]) == 0
+    return tmp_path / "rep", pd.read_csv(tmp_path / "rep" / "summary.csv", keep_default_na=False,
+                                         na_values=[""])
+
+
+def test_report_keeps_a_run_task_some_of_whose_trials_failed(tmp_path, capsys):
+    # 4 leaks 4.5 m apart do not fit on one of the 4 maps: that trial fails, its task is an
+    # error row with the other 3 trials' metrics; a start off the map fails a whole task
+    rep, summary = _report(tmp_path, {
+        "name": "partial", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0, "gas.sources.count": 4}, "seeds": [0], "trials": 4,
+        "grid": [{"gas.sources.min_spacing_m": [4.0, 4.5]}, {"motion.start": [[100.0, 100.0, 0.0]]}]})
+    results = pd.read_csv(rep / "results.csv")
+    assert sorted(results["status"]) == ["error", "error", "ok"]
+    rows = {r["gas.sources.min_spacing_m"]: r for r in summary.to_dict("records")}
+    part = rows["4.5"]
+    assert (part["tasks"], part["failed"], part["trials_ok"], part["trials_failed"]) == (1, 0, 3, 1)
+    assert part["sources"] == 12 and part["detection_rate"] == part["detected"] / 12
+    assert part["fn_per_trial"] == pytest.approx(part["false_negatives"] / 3)
+    whole = rows["·"]  # the task whose plan failed: counted, out of the means
+    assert (whole["tasks"], whole["failed"], whole["trials_failed"]) == (1, 1, 0) and math.isnan(whole["sources"])
+    assert "1 kept in the summary with the trials that finished" in capsys.readouterr().out
+    from gasbench.report import plot_detection
+
+    fig = plot_detection(results, "gas.sources.min_spacing_m")
+    assert fig.axes[0].lines[0].get_xdata().tolist() == [4.0, 4.5]  # the partial task is a point
+    assert "3–4 trial(s) per point, 1 trial(s) failed" in fig.get_suptitle()
+
+
+def test_report_figures_keep_scenarios_apart(tmp_path):
+    rep, summary = _report(tmp_path, {
+        "name": "two", "kind": "run", "scenarios": ["random-8", "random-12"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 2,
+        "grid": {"gas.wind.speed_m_s": [[0.1, 0.1], [0.2, 0.2]]}})
+    assert (rep / "detection_gas_wind_speed_m_s.png").stat().st_size > 0
+    from gasbench.report import plot_detection, plot_fig7
+
+    fig = plot_detection(pd.read_csv(rep / "results.csv"), "gas.wind.speed_m_s")
+    drawn = {line.get_label(): line.get_ydata().tolist() for line in fig.axes[0].lines
+             if "limit" not in str(line.get_label())}
+    expected = {f"greedy, {sc}": sub.sort_values("gas.wind.speed_m_s")["detection_rate"].tolist()
+                for sc, sub in summary.groupby("scenario")}
+    assert drawn == expected
+    assert expected["greedy, random-12"] != expected["greedy, random-8"]  # pooling them would be wrong
+    # Fig. 7: a panel per scenario
+    rows = [{"scenario": sc, "planner": "greedy", "status": "ok", "map.random.n": n, "configurations": n * k,
+             "time_cover_s": 0.1} for sc, k in (("a", 1), ("b", 2)) for n in (5, 10)]
+    fig = plot_fig7(pd.DataFrame(rows), "map.random.n", [])
+    panels = {ax.get_title(): ax.lines[0].get_ydata().tolist() for ax in fig.axes if ax.get_visible()}
+    assert panels == {"scenario = a": [5, 10], "scenario = b": [10, 20]}
+
+
+def test_a_swept_null_is_its_own_condition(tmp_path):
+    rep, summary = _report(tmp_path, {
+        "name": "aim", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 1,
+        "grid": [{"sensing.aim_height_m": [None, 0.5]}, {"sensor.threshold_ppm_m": [500]}]})
+    conds = summary[["sensing.aim_height_m", "sensor.threshold_ppm_m"]].astype(str).values.tolist()
+    assert sorted(conds) == sorted([["none", "·"], ["0.5", "·"], ["·", "500.0"]])
+    assert (rep / "detection_sensing_aim_height_m.png").stat().st_size > 0
+    from gasbench.report import plot_detection
+
+    fig = plot_detection(pd.read_csv(rep / "results.csv", keep_default_na=False, na_values=[""]),
+                         "sensing.aim_height_m")
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["none", "0.5"]
+
+
+def test_every_file_a_run_report_writes_is_named_in_the_report_doc(tmp_path):
+    import gasbench.report
+
+    rep, _ = _report(tmp_path, {
+        "name": "doc", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 1,
+        "grid": {"sensor.threshold_ppm_m": [500, 1000]}})
+    written = sorted(p.name for p in rep.iterdir())
+    assert written == ["detection_sensor_threshold_ppm_m.png", "results.csv", "summary.csv", "table1.md",
+                       "trials.csv"]
+    doc = gasbench.report.__doc__
+    assert all(f"``{name}``" in doc for name in written if not name.startswith("detection_"))
+    assert "``detection_<key>.png``" in doc
+
+
+def test_a_report_folder_that_cannot_be_written_is_one_clear_line(tmp_path, capsys):
+    assert run_sweep(expand(_spec(grid={"map.random.n": [5]})), tmp_path / "sweep", workers=1).ok == 1
+    blocked = tmp_path / "rep"
+    (blocked / "summary.csv").mkdir(parents=True)  # a folder where the report writes a file
+    assert main(["report", str(tmp_path / "sweep"), "--out", str(blocked)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot write {blocked / 'summary.csv'}: " in err
+    if Path("/proc/self").is_dir():  # Linux: a folder that exists but holds no new files
+        assert main(["report", str(tmp_path / "sweep"), "--out", "/proc"]) == 2
+        err = capsys.readouterr().err
+        assert err == ("gasbench report: error: cannot write /proc/results.csv: No such file or directory; "
+                       "choose another --out\n")
