@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -17,6 +17,14 @@ from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import Wedge
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+if TYPE_CHECKING:  # annotations only: no import cycle, and pandas / the simulator stay unloaded
+    import pandas as pd
+
+    from gasbench.candidates import Candidates
+    from gasbench.grid import OccupancyGrid
+    from gasbench.plan import Plan
+    from gasbench.sim.execute import Execution
 
 __all__ = ["plot_grid", "plot_plan", "plot_execution", "plot_trial", "plot_summary", "new_axes"]
 
@@ -30,7 +38,7 @@ SOURCE = "#d62728"
 GAS_FLOOR_PPM = 5.0
 
 
-def new_axes(grid, width: float = 10.0) -> tuple[plt.Figure, plt.Axes]:
+def new_axes(grid: OccupancyGrid, width: float = 10.0) -> tuple[plt.Figure, plt.Axes]:
     """A figure sized to the map's aspect ratio [inches], at most three widths tall (a long
     corridor is drawn narrower rather than as a metre-long figure)."""
     rows, cols = grid.shape
@@ -41,7 +49,7 @@ def new_axes(grid, width: float = 10.0) -> tuple[plt.Figure, plt.Axes]:
     return fig, ax
 
 
-def plot_grid(grid, ax: plt.Axes | None = None, seen: np.ndarray | None = None) -> plt.Figure:
+def plot_grid(grid: OccupancyGrid, ax: plt.Axes | None = None, seen: np.ndarray | None = None) -> plt.Figure:
     """The occupancy grid in world coordinates [m]; ``seen`` (rows, cols) bool shades cells."""
     if ax is None:
         _, ax = new_axes(grid)
@@ -67,8 +75,8 @@ def _sector_patches(steps: Sequence[Any], radius: float) -> list[Wedge]:
     return out
 
 
-def plot_plan(grid, plan, ax: plt.Axes | None = None, cands=None, numbers: bool = True,
-              title: str | None = None) -> plt.Figure:
+def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands: Candidates | None = None,
+              numbers: bool = True, title: str | None = None) -> plt.Figure:
     """Map, every selected sector and the cells it sees, the tour and the visit order (Fig. 9)."""
     if ax is None:
         _, ax = new_axes(grid)
@@ -105,9 +113,16 @@ def plot_plan(grid, plan, ax: plt.Axes | None = None, cands=None, numbers: bool 
     return ax.figure
 
 
-def plot_execution(grid, execution, ax: plt.Axes | None = None, sources: np.ndarray | None = None,
-                   vmax: float | None = None, title: str | None = None) -> plt.Figure:
-    """Top view of an execution: every beam coloured by its reading [ppm·m], sources red."""
+def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | None = None,
+                   sources: np.ndarray | None = None, vmax: float | None = None,
+                   title: str | None = None) -> plt.Figure:
+    """Top view of an execution: every beam coloured by its reading [ppm·m], sources red.
+
+    Args:
+        sources: optional ``(n, 2+)`` source positions ``x, y`` [m].
+        vmax: top of the colour scale [ppm·m]; default the 99.5th percentile of the
+            readings (at least 1 ppm·m).
+    """
     if ax is None:
         _, ax = new_axes(grid)
     plot_grid(grid, ax)
@@ -129,8 +144,8 @@ def plot_execution(grid, execution, ax: plt.Axes | None = None, sources: np.ndar
     return ax.figure
 
 
-def plot_trial(grid, plan, configurations, sources: np.ndarray, ax: plt.Axes | None = None,
-               title: str | None = None, gas: np.ndarray | None = None,
+def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, sources: np.ndarray,
+               ax: plt.Axes | None = None, title: str | None = None, gas: np.ndarray | None = None,
                wind: tuple[float, float] | None = None) -> plt.Figure:
     """Paper Fig. 10: positive configurations (green), false positives (orange), false
     negatives (purple outline), sources in red; optionally the methane under them.
@@ -138,6 +153,7 @@ def plot_trial(grid, plan, configurations, sources: np.ndarray, ax: plt.Axes | N
     Args:
         configurations: one row per plan step with boolean columns ``positive``,
             ``false_positive``, ``false_negative``.
+        sources: ``(n, 2+)`` source positions ``x, y`` [m].
         gas: optional ``(rows, cols)`` methane above ambient [ppm] at the cell centres
             (e.g. :func:`gasbench.evaluate.gas_map`), drawn in blue on a log scale from
             ``GAS_FLOOR_PPM`` up, with a colour bar.
@@ -208,11 +224,47 @@ def _plain_log_axis(axis) -> None:
     axis.set_minor_formatter(NullFormatter())
 
 
-def plot_summary(trials, configurations, threshold: float, sources=None) -> plt.Figure:
+def _reading_histogram(ax: plt.Axes, configurations: pd.DataFrame, threshold: float) -> None:
+    """Log-binned histogram of the configuration readings [ppm·m], by whether the
+    configuration covers a source, with the ``threshold`` [ppm·m]."""
+    r = configurations["max_reading"].to_numpy(dtype=float)
+    cov = configurations["sources_covered"].to_numpy() > 0
+    finite = np.isfinite(r)
+    r, cov = r[finite], cov[finite]
+    ax.set_title("readings of all configurations")
+    ax.set_xlabel("configuration reading (max over sweep) [ppm·m]")
+    ax.set_ylabel("configurations")
+    if not r.size:
+        ax.text(0.5, 0.5, "no finite reading", ha="center", va="center", transform=ax.transAxes)
+        return
+    lo, hi = max(r.min(), 1.0), max(r.max(), 10.0)
+    if hi < 1.01 * lo:  # (nearly) equal readings: widen the range so the log bins increase
+        lo, hi = lo / 2.0, hi * 2.0
+    bins = np.logspace(np.log10(lo), np.log10(hi), 40)
+    bins[0], bins[-1] = lo, hi  # exact ends: the round trip through log10 can drop r.min()/r.max()
+    r = np.clip(r, lo, hi)  # readings under 1 ppm·m go into the first bin
+    ax.hist(r[~cov], bins=bins, color="#9e9e9e", alpha=0.8, label="covers no source")
+    ax.hist(r[cov], bins=bins, color="#d62728", alpha=0.6, label="covers a source")
+    ax.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:g} ppm·m")
+    ax.set_xscale("log")
+    _plain_log_axis(ax.xaxis)
+    ax.legend(fontsize=8)
+
+
+def plot_summary(trials: pd.DataFrame, configurations: pd.DataFrame, threshold: float,
+                 sources: pd.DataFrame | None = None) -> plt.Figure:
     """Run summary: per-trial sources / detections / FP / FN, the distribution of
     configuration readings split by whether a source was covered and, with ``sources``
     (:data:`gasbench.evaluate.SOURCE_COLUMNS`), each leak's detection margin against
-    its rate [g/s]."""
+    its rate [g/s].
+
+    Args:
+        trials: one row per trial (:data:`gasbench.evaluate.TRIAL_COLUMNS`).
+        configurations: one row per trial and configuration
+            (:data:`gasbench.evaluate.CONFIG_COLUMNS`); readings that are not finite are
+            left out of the histogram.
+        threshold: the sensor's detection threshold [ppm·m], drawn on the histogram.
+    """
     panels = 3 if sources is not None and len(sources) else 2
     fig = Figure(figsize=(6 * panels, 4.2), layout="constrained")
     axes = fig.subplots(1, panels)
@@ -232,21 +284,7 @@ def plot_summary(trials, configurations, threshold: float, sources=None) -> plt.
     a.legend(fontsize=8, ncols=2)
     a.set_title("Table I per trial")
     if len(configurations):
-        r = configurations["max_reading"].to_numpy(dtype=float)
-        cov = configurations["sources_covered"].to_numpy() > 0
-        lo, hi = max(r.min(), 1.0), max(r.max(), 10.0)
-        bins = np.logspace(np.log10(lo), np.log10(hi), 40)
-        bins[0], bins[-1] = lo, hi  # exact ends: the round trip through log10 can drop r.min()/r.max()
-        r = np.clip(r, lo, hi)  # readings under 1 ppm·m go into the first bin
-        b.hist(r[~cov], bins=bins, color="#9e9e9e", alpha=0.8, label="covers no source")
-        b.hist(r[cov], bins=bins, color="#d62728", alpha=0.6, label="covers a source")
-        b.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:g} ppm·m")
-        b.set_xscale("log")
-        _plain_log_axis(b.xaxis)
-        b.set_xlabel("configuration reading (max over sweep) [ppm·m]")
-        b.set_ylabel("configurations")
-        b.legend(fontsize=8)
-        b.set_title("readings of all configurations")
+        _reading_histogram(b, configurations, threshold)
     if panels == 3:
         c = axes[2]
         src = sources[sources["covering"] > 0]

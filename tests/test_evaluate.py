@@ -457,3 +457,50 @@ def test_summary_histogram_counts_every_configuration_and_margin_0_stays_on_the_
     assert heights == len(confs)  # none lost at the ends of the log bins, zeros included
     offsets = np.concatenate([c.get_offsets() for c in fig.axes[2].collections])
     assert len(offsets) == 2 and np.isfinite(offsets).all() and offsets[:, 1].min() > 0
+
+
+def test_summary_figure_when_every_reading_is_equal_or_not_finite(tmp_path):
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from gasbench.plots import plot_summary
+
+    # one configuration of 360 beams over a 3 x 3 map: a single reading, so the log bins'
+    # range is a point; `gasbench run` must still write summary.png
+    out = tmp_path / "run"
+    assert main(["run", "random-3", "--radius", "20", "--fov", "360", "--set", "gas.sources.count=1",
+                 "--trials", "1", "--out", str(out)]) == 0
+    assert len(pd.read_csv(out / "configurations.csv")) == 1 and (out / "summary.png").stat().st_size > 0
+    trials = pd.DataFrame({"status": ["ok"], "sources": [1], "detected": [0], "false_positives": [0],
+                           "false_negatives": [1]})
+    for readings, counted in (([250.0] * 3, 3), ([250.0, 250.0 * (1 + 1e-12)], 2), ([np.nan, 40.0], 1),
+                              ([np.nan, np.inf], 0)):
+        confs = pd.DataFrame({"max_reading": readings, "sources_covered": [1] + [0] * (len(readings) - 1)})
+        fig = plot_summary(trials, confs, 1000.0)
+        fig.savefig(io.BytesIO(), format="png")
+        assert sum(p.get_height() for p in fig.axes[1].patches) == counted, readings
+
+
+def test_plot_functions_annotate_every_parameter_and_give_units():
+    import inspect
+    import typing
+
+    import gasbench.plots as plots
+    from gasbench.candidates import Candidates
+    from gasbench.grid import OccupancyGrid
+    from gasbench.plan import Plan
+    from gasbench.sim.execute import Execution
+
+    names = {**vars(plots), "pd": pd, "Candidates": Candidates, "OccupancyGrid": OccupancyGrid, "Plan": Plan,
+             "Execution": Execution}
+    for name in plots.__all__:
+        fn = getattr(plots, name)
+        params = inspect.signature(fn).parameters.items()
+        unannotated = [p for p, v in params if v.annotation is inspect.Parameter.empty]
+        assert not unannotated, (name, unannotated)
+        typing.get_type_hints(fn, globalns=names)  # every hint names a real type
+    assert typing.get_type_hints(plots.plot_plan, globalns=names)["cands"] == Candidates | None
+    assert "threshold: the sensor's detection threshold [ppm·m]" in " ".join(plots.plot_summary.__doc__.split())
+    assert "vmax: top of the colour scale [ppm·m]" in " ".join(plots.plot_execution.__doc__.split())
