@@ -152,7 +152,7 @@ class SourceSpec:
     pipes_only: bool = False         # near_walls: only cells along the scenario's pipe runs
     min_spacing_m: float = 3.0       # minimum distance between sources [m]
     height_m: float = 0.5            # release height [m]
-    rate_g_s: tuple[float, float] = (0.005, 0.02)  # emission rate range [g/s]
+    rate_g_s: tuple[float, float] = (0.1, 0.5)  # emission rate range [g/s]: a ~1 mm hole in a 1-3 bar(g) line
 
 
 @dataclasses.dataclass(frozen=True)
@@ -304,6 +304,9 @@ class Scenario:
         except (TypeError, ValueError):
             raise GasbenchError(f"{path}: each pipe must be a list of [x, y] points") from None
         for i, run in enumerate(runs):
+            if len(run) < 2:
+                raise GasbenchError(f"{path}: pipes[{i}] has {len(run)} point(s); a pipe run is a polyline of "
+                                    "at least 2 [x, y] points [m]")
             for x, y in run:
                 if not (math.isfinite(x) and math.isfinite(y)):
                     raise GasbenchError(f"{path}: pipes[{i}] has the point [{x}, {y}]; points must be finite [m]")
@@ -332,6 +335,12 @@ def _plain(obj: Any) -> Any:
 
 
 # -- validation -----------------------------------------------------------------------
+
+#: The lowest beam origin above the floor [m]: the pan-tilt unit directly on the Husky's
+#: top plate, no mast (0.5563 m from the URDFs; ``tests/test_sim_world.py`` checks it
+#: against :class:`gasbench.sim.robot.Robot`, which reads them).
+LOWEST_SENSOR_HEIGHT_M = 0.557
+
 
 def _fail(where: str, key: str, value: Any, allowed: str) -> GasbenchError:
     return GasbenchError(f"{where}: {key} = {value!r} is not allowed; expected {allowed}")
@@ -436,6 +445,14 @@ def _validate(s: Scenario, where: str) -> None:
     _positive(where, "sensing.pan_rate_deg_s", se.pan_rate_deg_s)
     _positive(where, "sensing.sensing_time_s", se.sensing_time_s, strict=False)
     _positive(where, "sensing.sensor_height_m", se.sensor_height_m)
+    if se.sensor_height_m < LOWEST_SENSOR_HEIGHT_M:
+        raise _fail(where, "sensing.sensor_height_m", se.sensor_height_m,
+                    f"at least {LOWEST_SENSOR_HEIGHT_M} m, the beam origin with the pan-tilt unit directly on "
+                    "the Husky's top plate")
+    if se.sensor_height_m >= m.obstacle_height_m:
+        raise _fail(where, "sensing.sensor_height_m", se.sensor_height_m,
+                    f"a height below map.obstacle_height_m = {m.obstacle_height_m} m (the planner takes walls "
+                    "as opaque; a beam from above them would see over them)")
     _positive(where, "sensing.aim_height_m", se.aim_height_m, strict=False)
     if se.aim_height_m is not None and se.aim_height_m >= m.obstacle_height_m:
         raise _fail(where, "sensing.aim_height_m", se.aim_height_m,
@@ -460,6 +477,12 @@ def _validate(s: Scenario, where: str) -> None:
                         f"tilt limit of {math.degrees(steepest):.0f} deg")
     _positive(where, "motion.move_time_s", s.motion.move_time_s)
     _positive(where, "motion.rotate_time_s", s.motion.rotate_time_s, strict=False)
+    if s.motion.start is not None:
+        step = 360.0 / se.headings
+        yaw = s.motion.start[2]
+        if abs(yaw / step - round(yaw / step)) > 1e-9:
+            raise _fail(where, "motion.start", list(s.motion.start),
+                        f"[x, y, yaw] with yaw one of the {se.headings} headings (a multiple of {step:g} deg)")
     g = s.gas
     src = g.sources
     if src.count < 1:
@@ -504,6 +527,10 @@ def _validate(s: Scenario, where: str) -> None:
     _positive(where, "sensor.background_ppm_m", so.background_ppm_m, strict=False)
     _positive(where, "sensor.noise_std_ppm_m", so.noise_std_ppm_m, strict=False)
     _positive(where, "sensor.threshold_ppm_m", so.threshold_ppm_m)
+    if so.threshold_ppm_m <= so.background_ppm_m:
+        raise _fail(where, "sensor.threshold_ppm_m", so.threshold_ppm_m,
+                    f"a reading above sensor.background_ppm_m = {so.background_ppm_m} ppm·m (else every beam "
+                    "reads positive)")
     _positive(where, "sensor.max_range_m", so.max_range_m)
     if so.max_range_m is not None and se.radius_m is not None and se.radius_m > so.max_range_m:
         raise _fail(where, "sensing.radius_m", se.radius_m,
@@ -577,7 +604,9 @@ def _resolve_file_dict(path: Path, seen: tuple[Path, ...] = (), bases: list[Path
     base_path = _find(base, relative_to=path.parent)
     if bases is not None:
         bases.append(base_path.resolve())
-    return _merge(_resolve_file_dict(base_path, (*seen, path), bases), data)
+    inherited = _resolve_file_dict(base_path, (*seen, path), bases)
+    inherited.pop("name", None)  # a derived scenario is not its base: its own name, else its file's
+    return _merge(inherited, data)
 
 
 _RANDOM_NAME = re.compile(r"^random-(\d+)(?:-s(\d+))?$")

@@ -72,6 +72,9 @@ class TDLAS:
             if not (math.isfinite(value) and ok(value)):
                 raise GasbenchError(f"TDLAS {name} must be finite and {allowed}, got {raw!r}")
             object.__setattr__(self, name, value)
+        if self.threshold_ppm_m <= self.background_ppm_m:
+            raise GasbenchError(f"TDLAS threshold_ppm_m must be above background_ppm_m = {self.background_ppm_m} "
+                                f"ppm·m (else every beam reads positive), got {self.threshold_ppm_m}")
 
     def read(self, integrals: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Simulated readings [ppm·m] for beams with plume ``integrals`` [ppm·m].

@@ -61,6 +61,15 @@ def test_base_chain_and_relative_paths(tmp_path):
     assert s.geometry().fov == pytest.approx(math.pi)
 
 
+def test_a_derived_scenario_is_named_by_its_own_file_not_its_base(tmp_path):
+    """Trials, result rows and sweep ledgers are labelled by the scenario's name (and the
+    trial seeds hash it): a file deriving from indoor is not indoor."""
+    s = load_scenario(write(tmp_path, "base: indoor\nsensing: {radius_m: 8}\n", "indoor-r8.yaml"))
+    assert s.name == "indoor-r8" and s.sensing.radius_m == 8.0
+    named = load_scenario(write(tmp_path, "base: indoor\nname: short-beam\nsensing: {radius_m: 8}\n", "x.yaml"))
+    assert named.name == "short-beam"
+
+
 def test_overrides_are_validated():
     s = load_scenario("indoor")
     t = apply_overrides(s, {"sensing.radius_m": 5})
@@ -99,6 +108,14 @@ def test_overrides_are_validated():
         ("map: {ascii: '..'}\nsensing: {radius_m: 40}\n",
          r"sensing.radius_m = 40.0 .*at most sensor.max_range_m = 30.0"),
         ("map: {random: {n: 5, seed: -2}}\n", r"map.random.seed = -2 .*>= 0"),
+        ("map: {ascii: '..'}\nsensing: {sensor_height_m: 0.3}\n",
+         r"sensing.sensor_height_m = 0.3 .*at least 0.557 m, the beam origin with the pan-tilt unit directly"),
+        ("map: {ascii: '..', obstacle_height_m: 0.8}\n",
+         r"sensing.sensor_height_m = 1.0 .*below map.obstacle_height_m = 0.8 m .*see over them"),
+        ("map: {ascii: '..'}\nsensor: {threshold_ppm_m: 100}\n",
+         r"sensor.threshold_ppm_m = 100.0 .*above sensor.background_ppm_m = 100.0"),
+        ("map: {ascii: '..'}\nmotion: {start: [0.5, 0.5, 45]}\n",
+         r"motion.start = \[0.5, 0.5, 45.0\] .*yaw one of the 4 headings \(a multiple of 90 deg\)"),
         ("map: {ascii: '..'}\ntrials: {seed: -3}\n", r"trials.seed = -3 .*>= 0"),
         ("map: {ascii: '..'}\nsensing:\n  radius_m: 3\n  radius_m: 5\n",
          r"malformed YAML \(duplicate key 'radius_m' \(line 4\)\)"),
@@ -195,6 +212,14 @@ def test_pipe_points_must_be_finite(tmp_path):
     (tmp_path / "pipes.yaml").write_text("pipes:\n  - [[.nan, 1.0], [2.0, 1.0]]\n")
     sc = load_scenario(write(tmp_path, "map: {ascii: '...', pipes: pipes.yaml}\n"))
     with pytest.raises(GasbenchError, match=r"pipes\.yaml: pipes\[0\] has the point \[nan, 1\.0\]; points must"):
+        sc.load_pipes()
+
+
+@pytest.mark.parametrize("run, n", [("[]", 0), ("[[1.0, 1.0]]", 1)])
+def test_a_pipe_run_needs_two_points(tmp_path, run, n):
+    (tmp_path / "pipes.yaml").write_text(f"pipes:\n  - {run}\n  - [[1.0, 1.0], [3.0, 1.0]]\n")
+    sc = load_scenario(write(tmp_path, "map: {ascii: '...', pipes: pipes.yaml}\n"))
+    with pytest.raises(GasbenchError, match=rf"pipes\.yaml: pipes\[0\] has {n} point\(s\); a pipe run is a polyline"):
         sc.load_pipes()
 
 

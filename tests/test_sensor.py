@@ -78,6 +78,7 @@ def test_detection_of_a_plume_beam() -> None:
         ({"background_ppm_m": float("nan")}, "background_ppm_m"),
         ({"noise_std_ppm_m": float("inf")}, "noise_std_ppm_m"),
         ({"threshold_ppm_m": "high"}, "threshold_ppm_m.*'high'"),
+        ({"threshold_ppm_m": 80.0, "background_ppm_m": 100.0}, "threshold_ppm_m must be above background_ppm_m"),
     ],
 )
 def test_bad_parameters_raise(kwargs: dict, match: str) -> None:

@@ -391,3 +391,13 @@ def test_bad_world_arguments(room_grid):
         World(room_grid, obstacle_height=0.0)
     with pytest.raises(GasbenchError, match="OccupancyGrid"):
         World(np.zeros((3, 3), bool))  # type: ignore[arg-type]
+
+
+def test_the_scenarios_lowest_sensor_height_is_the_robots(room_grid):
+    """Scenario validation refuses sensor heights below LOWEST_SENSOR_HEIGHT_M without
+    PyBullet; it must be the robot's lowest beam origin, rounded up to the mm."""
+    from gasbench.scenario import LOWEST_SENSOR_HEIGHT_M
+
+    with World(room_grid, sensor_height=1.0) as w:
+        low = w.robot.min_sensor_height
+    assert low <= LOWEST_SENSOR_HEIGHT_M < low + 1e-3
