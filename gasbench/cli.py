@@ -161,12 +161,12 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _planning_result(args: argparse.Namespace, scenario=None):
+def _planning_result(args: argparse.Namespace, scenario=None, problem=None):
     from gasbench.pipeline import check_time_limit, plan_scenario
 
     limit = check_time_limit(args.time_limit, "--time-limit")
     scenario = scenario or _scenario_from_args(args)
-    return plan_scenario(scenario, planner=args.planner, tour=args.tour, time_limit=limit)
+    return plan_scenario(scenario, planner=args.planner, tour=args.tour, time_limit=limit, problem=problem)
 
 
 def _fresh_dir(path: Path, force: bool = False) -> Path:
@@ -273,14 +273,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     seed = scenario.trials.seed if args.seed is None else args.seed
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = _fresh_dir(Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{stamp}", args.force)
-    res = _planning_result(args, scenario)
     from gasbench.evaluate import draw_trial, gas_map, placement_cells, trial_rng
+    from gasbench.pipeline import load_problem
 
-    places = placement_cells(scenario, res.problem.grid)
+    problem = load_problem(scenario)
+    places = placement_cells(scenario, problem.grid)
     if len(places) == 0:
         spec = scenario.gas.sources
         raise GasbenchError(f"{scenario.path or scenario.name}: gas.sources.placement '{spec.placement}' "
                             "finds no cell for a source on this map")
+    # The first trial's leaks, before planning: a count or spacing that cannot be placed
+    # is one error here, not a failed row per trial after the plan.
+    draw_trial(scenario, problem.grid, seed, trial_rng(scenario, seed), places)
+    res = _planning_result(args, scenario, problem)
     _print_plan_summary(res)
     import dataclasses
 

@@ -144,8 +144,8 @@ def draw_sources(scenario: Scenario, grid: OccupancyGrid, rng: np.random.Generat
                 break
     if len(chosen) < spec.count:
         raise GasbenchError(
-            f"{scenario.path or scenario.name}: only {len(chosen)} of {spec.count} sources fit "
-            f"{spec.min_spacing_m} m apart; lower gas.sources.count or gas.sources.min_spacing_m"
+            f"{scenario.path or scenario.name}: only {len(chosen)} of gas.sources.count = {spec.count} sources fit "
+            f"gas.sources.min_spacing_m = {spec.min_spacing_m} m apart; lower one of them"
         )
     lo, hi = spec.rate_g_s
     rates = rng.uniform(lo, hi, size=len(chosen))

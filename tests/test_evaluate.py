@@ -98,11 +98,19 @@ def test_source_in_sector_reads_positive_and_behind_a_wall_background(rooms):
         field = PlumeField([Source(*ahead, 0.5, 0.3)], Wind(0.3, step0.yaw), "B", sigma0=0.3, occlusion=grid)
         ex = execute(res.plan, world, field, sensor, np.random.default_rng(0), math.radians(2))
         assert ex.configurations["max_reading"].iloc[0] > s.sensor.threshold_ppm_m
-        # a leak sealed in the wall-enclosed right part: beams on the left read background
-        hidden = PlumeField([Source(7.5, 2.5, 0.5, 0.3)], Wind(0.3, 0.0), "B", sigma0=0.3, occlusion=grid)
-        ex2 = execute(res.plan, world, hidden, sensor, np.random.default_rng(0), math.radians(2))
-    left = ex2.beams["end"][:, 0] < 4.9
-    assert np.allclose(ex2.beams["integral"][left & (ex2.beams["origin"][:, 0] < 4.9)], 0.0, atol=1e-6)
+        # a leak just east of the wall stub (x 5-6 m, y 1-4 m), the wind blowing west into it:
+        # every point west of the stub (x <= 5 m) is hidden from the leak, so beams there read
+        # background, where without the wall the plume crosses them
+        leak = [Source(6.5, 2.5, 0.5, 0.3)]
+        behind = PlumeField(leak, Wind(0.3, math.pi), "B", sigma0=0.3, occlusion=grid)
+        ex2 = execute(res.plan, world, behind, sensor, np.random.default_rng(0), math.radians(2))
+        no_wall = PlumeField(leak, Wind(0.3, math.pi), "B", sigma0=0.3)
+        ex3 = execute(res.plan, world, no_wall, sensor, np.random.default_rng(0), math.radians(2))
+    ends = (ex2.beams["origin"], ex2.beams["end"])
+    shadow = np.logical_and.reduce([e[:, 0] <= 5.0 + 1e-6 for e in ends])
+    assert shadow.sum() >= 10
+    assert np.allclose(ex2.beams["integral"][shadow], 0.0, atol=1e-6)
+    assert ex3.beams["integral"][shadow].max() > s.sensor.threshold_ppm_m
 
 
 def test_placement_policies(rooms):
@@ -163,23 +171,23 @@ def test_trial_is_deterministic_and_sources_are_covered(rooms):
 
 
 def test_run_bad_input(tmp_path, capsys):
-    assert main(["run", "indoor", "--trials", "0", "--out", str(tmp_path / "a")]) == 2
-    assert "--trials must be >= 1" in capsys.readouterr().err
-    assert main(["run", "indoor", "--seed", "-1", "--out", str(tmp_path / "s")]) == 2
-    assert "--seed must be >= 0, got -1" in capsys.readouterr().err
-    assert main(["run", "indor", "--out", str(tmp_path / "b")]) == 2
-    assert "did you mean 'indoor'" in capsys.readouterr().err
-    assert main(["run", "indoor", "--planner", "best", "--out", str(tmp_path / "c")]) == 2
-    assert "unknown planner 'best'" in capsys.readouterr().err
-    bad = tmp_path / "nowhere.yaml"
-    bad.write_text("base: indoor\ngas: {sources: {pipes_only: false, placement: near_walls}}\n"
-                   "map: {unknown_blocks_beam: true}\n")
+    """Each bad input is one error line, exit code 2, no traceback; a leak count or spacing
+    no trial can place is refused before planning."""
     (tmp_path / "ro").mkdir()
     (tmp_path / "ro" / "x").write_text("taken")
-    assert main(["run", "indoor", "--trials", "1", "--out", str(tmp_path / "ro")]) == 2
-    assert "exists and is not empty" in capsys.readouterr().err
-    for line in capsys.readouterr().err.splitlines():
-        assert "Traceback" not in line
+    cases = [
+        (["--trials", "0", "--out", str(tmp_path / "a")], "--trials must be >= 1"),
+        (["--seed", "-1", "--out", str(tmp_path / "s")], "--seed must be >= 0, got -1"),
+        (["--planner", "best", "--out", str(tmp_path / "c")], "unknown planner 'best'"),
+        (["--trials", "1", "--out", str(tmp_path / "ro")], "exists and is not empty"),
+        (["--trials", "2", "--set", "gas.sources.min_spacing_m=100", "--out", str(tmp_path / "d")],
+         "only 1 of gas.sources.count = 4 sources fit gas.sources.min_spacing_m = 100.0 m apart"),
+    ]
+    for argv, message in [*((["indoor", *a], m) for a, m in cases), (["indor"], "did you mean 'indoor'")]:
+        assert main(["run", *argv]) == 2, argv
+        captured = capsys.readouterr()
+        assert message in captured.err and captured.err.count("\n") == 1, (argv, captured.err)
+        assert "Traceback" not in captured.err and "selected" not in captured.out, argv
 
 
 def test_run_with_no_placement_cells_fails_clearly(tmp_path, capsys):

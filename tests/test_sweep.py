@@ -927,8 +927,12 @@ def test_report_keeps_a_run_task_some_of_whose_trials_failed(tmp_path, capsys):
 
 
 def test_report_figures_keep_scenarios_apart(tmp_path):
+    # random-8, and the same map with a sensor that never reads positive: pooled, the
+    # two would draw one line halfway between them
+    deaf = tmp_path / "deaf.yaml"
+    deaf.write_text("base: random\nmap: {random: {n: 8}}\nsensor: {threshold_ppm_m: 1000000000.0}\n")
     rep, summary = _report(tmp_path, {
-        "name": "two", "kind": "run", "scenarios": ["random-8", "random-12"], "planners": ["greedy"],
+        "name": "two", "kind": "run", "scenarios": ["random-8", str(deaf)], "planners": ["greedy"],
         "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 2,
         "grid": {"gas.wind.speed_m_s": [[0.1, 0.1], [0.2, 0.2]]}})
     assert (rep / "detection_gas_wind_speed_m_s.png").stat().st_size > 0
@@ -940,7 +944,7 @@ def test_report_figures_keep_scenarios_apart(tmp_path):
     expected = {f"greedy, {sc}": sub.sort_values("gas.wind.speed_m_s")["detection_rate"].tolist()
                 for sc, sub in summary.groupby("scenario")}
     assert drawn == expected
-    assert expected["greedy, random-12"] != expected["greedy, random-8"]  # pooling them would be wrong
+    assert expected["greedy, deaf"] == [0.0, 0.0] and min(expected["greedy, random-8"]) > 0
     # Fig. 7: a panel per scenario
     rows = [{"scenario": sc, "planner": "greedy", "status": "ok", "map.random.n": n, "configurations": n * k,
              "time_cover_s": 0.1} for sc, k in (("a", 1), ("b", 2)) for n in (5, 10)]
