@@ -1133,15 +1133,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         with Ledger(out / LEDGER_NAME, readonly=True) as led:
             previous = led.get_meta("spec")
             have = led.finished()
-        ids = {t.id for t in tasks}
-        extra = sum(tid not in ids for tid in have)
-        print(f"resuming {out}: {sum(t.id in have for t in tasks)} of {n_plan} task(s) already recorded"
-              + (f"; {extra} recorded task(s) are not in this spec" if extra else ""), file=sys.stderr)
         made_by = previous.get("spec", {}) if previous else {}
         if made_by.get("name") not in (None, spec.name) or made_by.get("kind") not in (None, spec.kind):
             # One folder, one sweep: its report summarises one kind over one set of axes.
             raise GasbenchError(f"{out}: this folder holds sweep '{made_by.get('name')}' ({made_by.get('kind')} "
                                 f"tasks), not '{spec.name}' ({spec.kind}); give this sweep its own --out")
+        ids = {t.id for t in tasks}
+        extra = sum(tid not in ids for tid in have)
+        print(f"resuming {out}: {sum(t.id in have for t in tasks)} of {n_plan} task(s) already recorded"
+              + (f"; {extra} recorded task(s) are not in this spec" if extra else ""), file=sys.stderr)
     executor, name, window, cleanup = _executor_for_args(args)
     meta = {"spec": {"spec": spec.to_dict(), "path": spec.path}, "versions": package_versions(),
             "tasks": len(tasks), "kind": spec.kind, "swept": spec.swept_keys}

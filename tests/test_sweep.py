@@ -408,7 +408,8 @@ def test_a_folder_of_another_sweep_is_refused_and_left_as_it_was(tmp_path, capsy
                                      "planners": ["greedy"], "trials": 1}))
     capsys.readouterr()
     assert main(["sweep", str(other), "--out", str(out), "--workers", "1"]) == 2
-    assert "holds sweep 'first' (plan tasks), not 'other' (run)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "holds sweep 'first' (plan tasks), not 'other' (run)" in err and "resuming" not in err
     assert (out / "results.sqlite").read_bytes() == before
     assert main(["sweep", str(first), "--out", str(out), "--workers", "1"]) == 0  # its own sweep resumes
 
