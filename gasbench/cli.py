@@ -282,9 +282,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
         spec = scenario.gas.sources
         raise GasbenchError(f"{scenario.path or scenario.name}: gas.sources.placement '{spec.placement}' "
                             "finds no cell for a source on this map")
-    # The first trial's leaks, before planning: a count or spacing that cannot be placed
-    # is one error here, not a failed row per trial after the plan.
-    draw_trial(scenario, problem.grid, seed, trial_rng(scenario, seed), places)
+    # Every trial's leaks, before planning (cheap): a count or spacing that no trial can
+    # place is one error here, not a failed row per trial after the plan; trials that
+    # cannot are named up front and recorded as failed.
+    unplaced: dict[int, str] = {}
+    for s in range(seed, seed + n_trials):
+        try:
+            draw_trial(scenario, problem.grid, s, trial_rng(scenario, s), places)
+        except GasbenchError as exc:
+            unplaced[s] = str(exc)
+    if unplaced:
+        given = [k for k in ("gas.sources.count", "gas.sources.min_spacing_m", "gas.sources.placement")
+                 if k in _parse_settings(getattr(args, "settings", []))]
+        origin = f" ({', '.join(given)} from --set)" if given else ""
+        first = next(iter(unplaced.values()))
+        if len(unplaced) == n_trials:
+            raise GasbenchError(f"no trial can place its leaks: {first}{origin}")
+        seeds_text = ", ".join(map(str, list(unplaced)[:8])) + (", ..." if len(unplaced) > 8 else "")
+        print(f"gasbench run: warning: {len(unplaced)} of {n_trials} trials cannot place their leaks (seeds "
+              f"{seeds_text}) and will be failed rows: {first}{origin}", file=sys.stderr)
     res = _planning_result(args, scenario, problem)
     _print_plan_summary(res)
     import dataclasses
@@ -561,7 +577,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"gasbench {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except MemoryError as exc:  # e.g. a map far too large for this machine
-        print(f"gasbench {args.command}: error: out of memory ({exc or 'no details'}); a smaller map, a coarser "
+        print(f"gasbench {args.command}: error: out of memory ({str(exc) or 'no details'}); a smaller map, a coarser "
               "grid or a shorter sensing radius needs less", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

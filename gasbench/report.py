@@ -16,9 +16,10 @@
   scenarios are never pooled: Fig. 7 gets a panel per scenario, the detection figures a
   line per scenario and planner.
 
-Replicates (``map.random.seed``, the trial seed) are averaged over; every other swept key
-is a condition.  A swept ``null`` is a condition of its own, shown as ``none``; ``·``
-marks a key that the task's grid block does not sweep (one-at-a-time blocks).
+Replicates (``map.random.seed``, the trial seed, also when swept as ``trials.seed``) are
+averaged over; every other swept key is a condition.  A swept ``null`` is a condition of
+its own, shown as ``none``; ``·`` marks a key that the task's grid block does not sweep
+(one-at-a-time blocks).
 
 ``ok`` tasks enter the means, and so does a run task some of whose trials failed (status
 ``error``; its metrics are over the trials that finished): the summary counts the failed

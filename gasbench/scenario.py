@@ -3,7 +3,9 @@
 A scenario file (``scenarios/NAME.yaml``) has the sections below; every key is
 optional except ``map`` and unknown keys are errors (with a did-you-mean hint).  A file
 may start from another with ``base: other.yaml`` (a path relative to the file, or a
-scenario name) and override only what differs; mappings merge deeply.
+scenario name) and override only what differs; mappings merge deeply.  The ``name`` is
+not inherited: without its own, a file is named after itself (``indoor-r8.yaml`` is
+``indoor-r8``), since results and trial seeds are labelled by it.
 
 .. code-block:: yaml
 
@@ -140,7 +142,8 @@ class MotionSpec:
 
     move_time_s: float = 1.0         # t_c: one cell forward [s]
     rotate_time_s: float = 2.0       # t_r: one heading step (2π/|Θ|) [s]
-    start: tuple[float, float, float] | None = None  # (x [m], y [m], yaw [deg]); None = first free cell, east
+    # (x [m], y [m], yaw [deg], a multiple of 360 / sensing.headings); None = first free cell, east
+    start: tuple[float, float, float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)

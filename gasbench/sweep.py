@@ -54,6 +54,7 @@ import collections
 import concurrent.futures as cf
 import contextlib
 import dataclasses
+import decimal
 import functools
 import hashlib
 import itertools
@@ -97,8 +98,11 @@ __all__ = [
 KINDS = ("plan", "run")
 STATUSES = ("ok", "error", "timeout")
 LEDGER_NAME = "results.sqlite"
-TASK_SCHEMA = 1                      # bump when a task's meaning changes (changes every id)
-REPLICATE_KEYS = ("map.random.seed",)  # swept keys that are repetitions, not conditions
+TASK_SCHEMA = 2                      # bump when a task's meaning changes (changes every id)
+REPLICATE_KEYS = ("map.random.seed", "trials.seed")  # swept keys that are repetitions, not conditions
+#: Scenario sections a plan task's result does not depend on: left out of its id, so that
+#: a new leak or sensor default does not run (and count) every plan again.
+PLAN_INDEPENDENT = ("description", "gas", "sensor", "trials")
 BLOCK_PLANNERS = "planners"           # a grid block's own planner list
 _SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "tour",
               "time_limit_s", "timeout_s", "seeds", "trials")
@@ -173,6 +177,12 @@ def _non_finite(v: Any) -> Any:
 MAX_RANGE_VALUES = 100_000
 
 
+def _decimals(v: float) -> int:
+    """Decimal places of ``v`` as written (its shortest repr): 0.1 -> 1, 2.5e-3 -> 4."""
+    exponent = decimal.Decimal(repr(float(v))).as_tuple().exponent
+    return max(-int(exponent), 0)
+
+
 def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
     """A grid axis: a non-empty list, a scalar, or ``{start, stop[, step]}`` (stop inclusive);
     every number finite."""
@@ -198,8 +208,9 @@ def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
                                 f"{MAX_RANGE_VALUES} (a larger step, or split the sweep)")
         if all(isinstance(v, int) for v in nums):
             vals = [int(start + i * step) for i in range(n)]
-        else:  # 12 significant digits: 1.0 + 7 * 0.1 is 1.7 (the task id a list [1.7] gets), not 1.7000000000000002
-            vals = [float(f"{start + i * step:.12g}") for i in range(n)]
+        else:  # to the decimals of start and step: 1.0 + 7 * 0.1 is 1.7 (the id a list [1.7] gets)
+            digits = max(_decimals(start), _decimals(step))
+            vals = [round(start + i * step, digits) for i in range(n)]
         return tuple(vals)
     bad = _non_finite(raw)
     if bad is not None:
@@ -361,11 +372,16 @@ def _file_digest(path: str) -> str:
     return h.hexdigest()[:16]
 
 
-def _identity(scenario_dict: dict[str, Any]) -> dict[str, Any]:
+def _identity(scenario_dict: dict[str, Any], kind: str) -> dict[str, Any]:
     """The scenario as hashed: no file location; map files by name and content, so the
-    id is the same on every machine and two different maps of one name differ."""
+    id is the same on every machine and two different maps of one name differ; for plan
+    tasks only what a plan depends on (not :data:`PLAN_INDEPENDENT`)."""
     d = json.loads(json.dumps(scenario_dict))
     where = d.pop("path", None)
+    d.pop("description", None)
+    if kind == "plan":
+        for key in PLAN_INDEPENDENT:
+            d.pop(key, None)
     m = d.get("map") or {}
     for key in ("ros", "pipes"):
         if isinstance(m.get(key), str):
@@ -379,7 +395,7 @@ def _identity(scenario_dict: dict[str, Any]) -> dict[str, Any]:
 def task_id(kind: str, scenario_dict: dict[str, Any], params: dict[str, Any], planner: str, tour: str,
             time_limit_s: float | None, seed: int, trials: int) -> str:
     """Stable content hash of a task (sha256 of canonical JSON, 16 hex digits)."""
-    blob = json.dumps({"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict),
+    blob = json.dumps({"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict, kind),
                        "params": params, "planner": planner, "tour": tour, "time_limit_s": time_limit_s,
                        "seed": seed, "trials": trials}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -419,16 +435,17 @@ def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[
 
 
 def _check_trial_keys(spec: SweepSpec, keys: list[str], where: str) -> None:
-    """Refuse grid axes over ``trials.seed`` / ``trials.count`` that would have no effect:
-    on plan tasks (no trials), or where the spec's own ``seeds`` / ``trials`` decide."""
+    """Refuse ``trials.seed`` / ``trials.count`` (grid axes or overrides, ``where``) that
+    would have no effect: on plan tasks (no trials), or where the spec's own ``seeds`` /
+    ``trials`` decide."""
     for key, own in (("trials.seed", "seeds"), ("trials.count", "trials")):
         if key not in keys:
             continue
         if spec.kind != "run":
-            raise GasbenchError(f"{where}: grid '{key}' has no effect on kind '{spec.kind}' tasks (plans "
-                                "have no trials); sweep it in a kind 'run' spec")
+            raise GasbenchError(f"{where}: '{key}' has no effect on kind '{spec.kind}' tasks (plans "
+                                "have no trials); set it in a kind 'run' spec")
         if getattr(spec, own):
-            raise GasbenchError(f"{where}: grid '{key}' and the spec's '{own}' both set the trials; "
+            raise GasbenchError(f"{where}: '{key}' and the spec's '{own}' both set the trials; "
                                 f"keep one of them")
 
 
@@ -445,9 +462,10 @@ def expand(spec: SweepSpec) -> list[Task]:
         if spec.overrides:
             base = apply_overrides(base, _spec_files(spec.overrides, spec, f"{where}: overrides"),
                                    where=f"{where}: overrides")
+        _check_trial_keys(spec, list(spec.overrides), f"{where}: overrides")
         for block in spec.grid:
             keys = [k for k in block if k != BLOCK_PLANNERS]
-            _check_trial_keys(spec, keys, where)
+            _check_trial_keys(spec, keys, f"{where}: grid")
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
                 label = ", ".join(f"{k}={v!r}" for k, v in params.items())
@@ -776,6 +794,25 @@ class Ledger:
 
 # -- the driver -----------------------------------------------------------------------
 
+def _check_same_sweep(out: Path, previous: Mapping[str, Any] | None, spec: SweepSpec) -> None:
+    """One folder, one sweep: its report summarises one kind over one set of axes, so a
+    ledger made by another sweep (name or kind; ``previous`` is its ``spec`` meta) is refused."""
+    made_by = previous.get("spec", {}) if previous else {}
+    if made_by.get("name") not in (None, spec.name) or made_by.get("kind") not in (None, spec.kind):
+        raise GasbenchError(f"{out}: this folder holds sweep '{made_by.get('name')}' ({made_by.get('kind')} "
+                            f"tasks), not '{spec.name}' ({spec.kind}); give this sweep its own --out")
+
+
+def _check_schema(ledger: Ledger) -> None:
+    """Refuse to add tasks to a ledger whose ids were made another way: the same task
+    would be recorded (and reported) twice under two ids."""
+    stored = ledger.get_meta("task_schema") or 1  # ledgers before the key: schema 1
+    if ledger.finished() and stored != TASK_SCHEMA:
+        raise GasbenchError(f"{ledger.path}: its tasks have ids of task schema {stored}, this gasbench makes "
+                            f"schema {TASK_SCHEMA}; resuming would run and count them again under new ids. "
+                            "Give the sweep a new --out (`gasbench report` still reads this one)")
+
+
 @contextlib.contextmanager
 def _driver_lock(out_dir: Path) -> Iterator[None]:
     """One driver per sweep folder: an exclusive ``flock`` on ``DIR/.driver.lock``,
@@ -890,6 +927,8 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
     ledger = Ledger(out_dir / LEDGER_NAME)
     t0 = time.perf_counter()
     try:
+        _check_schema(ledger)
+        ledger.set_meta("task_schema", TASK_SCHEMA)
         ledger.close_stale_sessions()
         for k, v in (meta or {}).items():
             ledger.set_meta(k, v)
@@ -1119,6 +1158,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     tasks = expand(spec)
     n_plan = len(tasks)
     if args.dry_run:
+        if (out / LEDGER_NAME).exists():  # say now what the real run would refuse
+            with Ledger(out / LEDGER_NAME, readonly=True) as led:
+                _check_schema(led)
+                _check_same_sweep(out, led.get_meta("spec"), spec)
         print(f"sweep {spec.name}: {n_plan} {spec.kind} task(s) → {out / LEDGER_NAME}")
         for t in tasks[:20]:
             print(f"  {t.id}  {t.scenario:<14} {t.planner:<9} seed {t.seed:<4} {json.dumps(t.params)}")
@@ -1131,13 +1174,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     previous = None
     if (out / LEDGER_NAME).exists():
         with Ledger(out / LEDGER_NAME, readonly=True) as led:
+            _check_schema(led)
             previous = led.get_meta("spec")
             have = led.finished()
-        made_by = previous.get("spec", {}) if previous else {}
-        if made_by.get("name") not in (None, spec.name) or made_by.get("kind") not in (None, spec.kind):
-            # One folder, one sweep: its report summarises one kind over one set of axes.
-            raise GasbenchError(f"{out}: this folder holds sweep '{made_by.get('name')}' ({made_by.get('kind')} "
-                                f"tasks), not '{spec.name}' ({spec.kind}); give this sweep its own --out")
+        _check_same_sweep(out, previous, spec)
         ids = {t.id for t in tasks}
         extra = sum(tid not in ids for tid in have)
         print(f"resuming {out}: {sum(t.id in have for t in tasks)} of {n_plan} task(s) already recorded"

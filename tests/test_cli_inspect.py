@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from gasbench.cli import main
 from gasbench.grid import load_ros_map
@@ -182,13 +183,15 @@ def test_every_way_in_checks_the_time_limit(capsys):
     assert "--time-limit must be a finite number of seconds > 0, got nan" in capsys.readouterr().err
 
 
-def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, capsys):
+@pytest.mark.parametrize("message, shown", [("Unable to allocate 74.5 GiB", "Unable to allocate 74.5 GiB"),
+                                            ("", "no details")])
+def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, capsys, message, shown):
     import gasbench.candidates as candidates
 
     def huge(*args, **kwargs):
-        raise MemoryError("Unable to allocate 74.5 GiB")
+        raise MemoryError(message)
 
     monkeypatch.setattr(candidates, "build_candidates", huge)
     assert main(["inspect", "random-6"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "out of memory (Unable to allocate 74.5 GiB)" in err and "smaller map" in err
+    assert err.count("\n") == 1 and f"out of memory ({shown})" in err and "smaller map" in err

@@ -180,14 +180,39 @@ def test_run_bad_input(tmp_path, capsys):
         (["--seed", "-1", "--out", str(tmp_path / "s")], "--seed must be >= 0, got -1"),
         (["--planner", "best", "--out", str(tmp_path / "c")], "unknown planner 'best'"),
         (["--trials", "1", "--out", str(tmp_path / "ro")], "exists and is not empty"),
-        (["--trials", "2", "--set", "gas.sources.min_spacing_m=100", "--out", str(tmp_path / "d")],
-         "only 1 of gas.sources.count = 4 sources fit gas.sources.min_spacing_m = 100.0 m apart"),
     ]
     for argv, message in [*((["indoor", *a], m) for a, m in cases), (["indor"], "did you mean 'indoor'")]:
         assert main(["run", *argv]) == 2, argv
         captured = capsys.readouterr()
         assert message in captured.err and captured.err.count("\n") == 1, (argv, captured.err)
         assert "Traceback" not in captured.err and "selected" not in captured.out, argv
+
+
+def test_leaks_no_trial_can_place_are_refused_before_planning(tmp_path, capsys, monkeypatch):
+    import gasbench.pipeline as pipeline
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned before the leak check")
+
+    monkeypatch.setattr(pipeline, "plan_scenario", no_planning)
+    assert main(["run", "indoor", "--trials", "2", "--set", "gas.sources.min_spacing_m=100",
+                 "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ("no trial can place its leaks: " in err and "only 1 of gas.sources.count = 4 "
+                                     "sources fit gas.sources.min_spacing_m = 100.0 m apart" in err)
+    assert "(gas.sources.min_spacing_m from --set)" in err
+
+
+def test_trials_that_cannot_place_their_leaks_are_named_up_front_and_kept_as_failed_rows(tmp_path, capsys):
+    """Seed 2 of random-8 cannot fit 4 leaks 4.5 m apart, seed 3 can: the run goes on."""
+    out = tmp_path / "r"
+    argv = ["run", "random-8", "--set", "sensing.radius_m=4", "--set", "gas.sources.count=4", "--set",
+            "gas.sources.min_spacing_m=4.5", "--seed", "2", "--trials", "2", "--out", str(out)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "warning: 1 of 2 trials cannot place their leaks (seeds 2) and will be failed rows" in err
+    trials = pd.read_csv(out / "trials.csv")
+    assert trials["seed"].tolist() == [2, 3] and trials["status"].tolist() == ["error", "ok"]
 
 
 def test_run_with_no_placement_cells_fails_clearly(tmp_path, capsys):

@@ -44,6 +44,13 @@ def test_random_names():
     assert load_scenario("random-12").map.random.seed == 0
 
 
+def test_leaks_default_to_a_small_pipe_leak():
+    """0.1-0.5 g/s (a ~1 mm hole in a 1-3 bar(g) line, README) wherever a scenario sets no
+    rate, so random-N leaks are detectable at the paper's 1000 ppm·m threshold."""
+    for name in ("default", "random-8"):
+        assert load_scenario(name).gas.sources.rate_g_s == (0.1, 0.5)
+
+
 def test_list_has_descriptions():
     items = list_scenarios()
     assert {"indoor", "outdoor", "random"} <= set(items)

@@ -170,11 +170,45 @@ def test_ranges_blocks_and_products():
 
 def test_a_float_range_has_the_values_as_written():
     """{start: 1.0, stop: 2.0, step: 0.1} is 1.0, 1.1, ..., 2.0 (not 1.7000000000000002), so
-    the task of 1.7 is the one a list [1.7] gives and is not run twice."""
-    spec = _spec(grid={"sensor.background_ppm_m": {"start": 1.0, "stop": 2.0, "step": 0.1}})
-    assert spec.grid[0]["sensor.background_ppm_m"] == tuple(round(1.0 + i / 10, 1) for i in range(11))
-    listed = expand(_spec(grid={"sensor.background_ppm_m": [1.7]}))
+    the task of 1.7 is the one a list [1.7] gives and is not run twice; a start with many
+    digits keeps them all."""
+    spec = _spec(grid={"sensing.radius_m": {"start": 1.0, "stop": 2.0, "step": 0.1}})
+    assert spec.grid[0]["sensing.radius_m"] == tuple(round(1.0 + i / 10, 1) for i in range(11))
+    listed = expand(_spec(grid={"sensing.radius_m": [1.7]}))
     assert listed[0].id in {t.id for t in expand(spec)}
+    fine = _spec(grid={"sensing.radius_m": {"start": 2.123456789012345, "stop": 3, "step": 0.5}})
+    assert fine.grid[0]["sensing.radius_m"] == (2.123456789012345, 2.623456789012345)
+
+
+def test_plan_task_ids_do_not_depend_on_the_leaks_or_the_sensor():
+    """A plan does not depend on the gas or sensor settings: changing their defaults
+    must not make every plan task of an existing ledger new (run twice, counted twice);
+    run tasks do depend on them."""
+    plain = {t.id for t in expand(_spec())}
+    other = {"gas.sources.rate_g_s": [0.01, 0.02], "sensor.threshold_ppm_m": 500, "gas.wind.speed_m_s": [1, 2]}
+    assert {t.id for t in expand(_spec(overrides={"sensing.radius_m": 4.0, **other}))} == plain
+    assert {t.id for t in expand(_spec(overrides={"sensing.radius_m": 5.0}))}.isdisjoint(plain)
+    run = {"name": "r", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"], "trials": 1}
+    assert expand(spec_from_dict(run))[0].id != expand(spec_from_dict(
+        {**run, "overrides": {"sensor.threshold_ppm_m": 500}}))[0].id
+
+
+def test_a_ledger_of_another_task_schema_is_not_resumed(tmp_path, capsys):
+    """Its ids were made another way: resuming would run and count its tasks again."""
+    import gasbench.sweep as sweep
+
+    out = tmp_path / "sw"
+    assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "1", "--max-tasks", "1"]) == 0
+    with Ledger(out / "results.sqlite") as led:
+        assert led.get_meta("task_schema") == sweep.TASK_SCHEMA
+        led.set_meta("task_schema", sweep.TASK_SCHEMA - 1)
+    capsys.readouterr()
+    assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"ids of task schema {sweep.TASK_SCHEMA - 1}, this gasbench makes schema {sweep.TASK_SCHEMA}" in err
+    with pytest.raises(GasbenchError, match="task schema"):  # the library path too
+        run_sweep(expand(load_spec(SMOKE)), out, workers=1)
+    assert main(["report", str(out), "--no-figures"]) == 0
 
 
 def test_task_ids_are_stable_content_hashes():
@@ -225,9 +259,14 @@ def test_a_grid_over_the_trial_seed_and_count_sets_each_tasks_trials():
 
 
 @pytest.mark.parametrize("data, message", [
-    ({"kind": "plan", "grid": {"trials.seed": [0, 1]}}, "grid 'trials.seed' has no effect on kind 'plan'"),
-    ({"kind": "run", "seeds": [0], "grid": {"trials.seed": [0, 1]}}, "grid 'trials.seed' and the spec's 'seeds'"),
-    ({"kind": "run", "trials": 2, "grid": {"trials.count": [1, 3]}}, "grid 'trials.count' and the spec's 'trials'"),
+    ({"kind": "plan", "grid": {"trials.seed": [0, 1]}}, "grid: 'trials.seed' has no effect on kind 'plan'"),
+    ({"kind": "run", "seeds": [0], "grid": {"trials.seed": [0, 1]}}, "grid: 'trials.seed' and the spec's 'seeds'"),
+    ({"kind": "run", "trials": 2, "grid": {"trials.count": [1, 3]}}, "grid: 'trials.count' and the spec's 'trials'"),
+    ({"kind": "plan", "overrides": {"trials.seed": 50}}, "overrides: 'trials.seed' has no effect on kind 'plan'"),
+    ({"kind": "run", "seeds": [0], "overrides": {"trials.seed": 50}},
+     "overrides: 'trials.seed' and the spec's 'seeds'"),
+    ({"kind": "run", "trials": 2, "overrides": {"trials.count": 7}},
+     "overrides: 'trials.count' and the spec's 'trials'"),
 ])
 def test_a_grid_over_the_trials_that_would_be_ignored_is_refused(data, message):
     spec = spec_from_dict({"name": "r", "scenarios": ["random-8"], "planners": ["greedy"], **data})
@@ -410,6 +449,15 @@ def test_a_folder_of_another_sweep_is_refused_and_left_as_it_was(tmp_path, capsy
     assert main(["sweep", str(other), "--out", str(out), "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert "holds sweep 'first' (plan tasks), not 'other' (run)" in err and "resuming" not in err
+    assert (out / "results.sqlite").read_bytes() == before
+    # the same name with another kind, and another name with the same kind, are other sweeps too
+    for name, kind, extra in (("first", "run", {"trials": 1}), ("second", "plan", {})):
+        spec = tmp_path / f"{name}-{kind}.yaml"
+        spec.write_text(yaml.safe_dump({"name": name, "kind": kind, "scenarios": ["random-5"],
+                                        "planners": ["greedy"], **extra}))
+        for dry in ([], ["--dry-run"]):  # the dry run says so too
+            assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", *dry]) == 2
+            assert f"holds sweep 'first' (plan tasks), not '{name}' ({kind})" in capsys.readouterr().err
     assert (out / "results.sqlite").read_bytes() == before
     assert main(["sweep", str(first), "--out", str(out), "--workers", "1"]) == 0  # its own sweep resumes
 
@@ -996,3 +1044,26 @@ def test_a_report_folder_that_cannot_be_written_is_one_clear_line(tmp_path, caps
         err = capsys.readouterr().err
         assert err == ("gasbench report: error: cannot write /proc/results.csv: No such file or directory; "
                        "choose another --out\n")
+
+
+def test_detection_lines_missing_a_category_keep_its_place():
+    """Categorical x: every line puts a value at the same place, also when it lacks one."""
+    from gasbench.report import plot_detection
+
+    rows = [{"scenario": "s", "planner": p, "status": "ok", "aim": v, "sources": 4, "detected": 4,
+             "false_positives": 0, "false_negatives": 0, "trials_ok": 1}
+            for p, values in (("greedy", ("low", "mid", "high")), ("random", ("low", "high"))) for v in values]
+    fig = plot_detection(pd.DataFrame(rows), "aim")
+    xs = {line.get_label(): line.get_xdata().tolist() for line in fig.axes[0].lines}
+    assert xs == {"greedy": [0.0, 1.0, 2.0], "random": [0.0, 2.0]}
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["low", "mid", "high"]
+
+
+def test_a_swept_trial_seed_is_a_replicate_not_a_condition(tmp_path):
+    rep, summary = _report(tmp_path, {
+        "name": "ts", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0, "trials.count": 1},
+        "grid": {"trials.seed": [0, 1, 2], "sensor.threshold_ppm_m": [500, 1000]}})
+    assert "trials.seed" not in summary.columns and summary["tasks"].tolist() == [3, 3]
+    assert summary["trials_ok"].tolist() == [3, 3]
+    assert not (rep / "detection_trials_seed.png").exists()
