@@ -204,10 +204,10 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
         pos += 1  # exactly one whitespace byte after maxval
         dtype = np.dtype(">u2") if maxval > 255 else np.dtype("u1")
         n = width * height
-        raw = np.frombuffer(data, dtype=dtype, count=-1, offset=pos)
-        if raw.size < n:
-            raise GasbenchError(f"{path}: PGM has {raw.size} pixels, header says {width}x{height}")
-        img = raw[:n].astype(np.uint16)
+        have = max(len(data) - pos, 0) // dtype.itemsize  # whole pixels; trailing bytes are ignored
+        if have < n:
+            raise GasbenchError(f"{path}: PGM has {have} pixels, header says {width}x{height}")
+        img = np.frombuffer(data, dtype=dtype, count=n, offset=pos).astype(np.uint16)
         if int(img.max(initial=0)) > maxval:
             raise GasbenchError(f"{path}: a pixel is {int(img.max())}, above the header's maxval {maxval}")
     else:

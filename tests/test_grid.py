@@ -68,6 +68,21 @@ def test_16bit_pgm(tmp_path):
     assert g.n_occupied == 2 and g.n_unknown == 1 and g.n_free == 3
 
 
+def test_a_16bit_pgm_with_a_trailing_byte_reads_like_the_8bit_one(tmp_path):
+    write_pgm(tmp_path / "m.pgm", (IMG / 255 * 65535).round(), maxval=65535)
+    (tmp_path / "m.pgm").write_bytes((tmp_path / "m.pgm").read_bytes() + b"\n")
+    g = load_ros_map(write_yaml(tmp_path / "m.yaml", "m.pgm"))
+    assert g.n_occupied == 2 and g.n_unknown == 1 and g.n_free == 3
+
+
+@pytest.mark.parametrize(("data", "have"), [(b"P5\n3 2\n255", 0), (b"P5\n3 2\n255\n\x00\x00", 2),
+                                            (b"P5\n3 2\n65535\n" + bytes(11), 5)])
+def test_a_cut_off_pgm_says_how_many_pixels_it_has(tmp_path, data, have):
+    (tmp_path / "m.pgm").write_bytes(data)
+    with pytest.raises(GasbenchError, match=rf"m\.pgm: PGM has {have} pixels, header says 3x2"):
+        load_ros_map(write_yaml(tmp_path / "m.yaml", "m.pgm"))
+
+
 def test_negate_swaps_black_and_white(tmp_path):
     write_pgm(tmp_path / "m.pgm", np.array([[255, 0]]))
     g = load_ros_map(write_yaml(tmp_path / "m.yaml", "m.pgm", negate=1))

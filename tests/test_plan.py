@@ -361,6 +361,10 @@ def test_execute_refuses_poses_off_the_free_cells_and_path_jumps_before_the_miss
                         "steps[0].path[2]: plan path step (1, 1, 1) -> (1, 2, 1) moves along heading 1 (30°), off "
                         "the 45° lattice"),
         "empty": (_with_step(plan, 2, path=()), "steps[2].path is empty"),
+        # the candidate of another cell with the same heading (Plan.load only checks the heading)
+        "candidate": (_with_step(plan, 0, candidate=s0.candidate + 4), "steps[0].candidate = "
+                      f"{s0.candidate + 4} is not the candidate of its pose (row 3, col 1, heading 0) on this grid: "
+                      f"{s0.candidate}"),
         "no_return": (dataclasses.replace(plan, return_path=plan.return_path[:-2]),
                       "return_path[12] = (2, 1, 3) is not (1, 1, 0) (the start pose)"),
         "return_jump": (dataclasses.replace(plan, return_path=plan.return_path[1:]),

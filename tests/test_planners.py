@@ -72,8 +72,14 @@ def test_exact_matches_brute_force_on_small_maps(seed):
     assert exact_cover(c.V, np.ones(c.n)).n_selected == brute_force_cover(c.V)
 
 
-def test_reductions_keep_the_optimum():
-    c, cost = problem(12, 6, 90, seed=4)
+@pytest.mark.parametrize("weighted", [False, True], ids=["unit", "weighted"])
+def test_reductions_keep_the_optimum(weighted):
+    """Row and column dominance are exact: the reduced ILP has the raw ILP's optimum, with
+    unit costs and with unequal ones (a dominated column may only go if it costs as much)."""
+    c, cost = problem(12, 6, 90, seed=4) if not weighted else problem(9, 5, 90, seed=4)
+    if weighted:
+        # a sector's time grows with the cells it sees: a subset sector is the cheaper one
+        cost = 1.0 + np.diff(sp.csc_matrix(c.V).indptr) / 4.0
     red = reduce_cover(c.V, cost)
     assert red.A.shape[0] <= c.n_free and red.A.shape[1] < c.n
     full = exact_cover(c.V, cost)
@@ -340,8 +346,12 @@ def test_pose_graph_edges_and_costs():
     assert pg.edge_cost(a, pg.node(idx[(0, 1)], 0)) == 1.0
     assert pg.edge_cost(a, pg.node(idx[(0, 0)], 1)) == 2.0
     assert pg.edge_cost(a, pg.node(idx[(0, 0)], 3)) == 2.0
-    with pytest.raises(GasbenchError, match="no pose-graph edge"):
-        pg.edge_cost(pg.node(idx[(0, 1)], 1), pg.node(idx[(2, 1)], 1))  # through the obstacle
+    # through the obstacle there is no way: facing north below it to facing north above it
+    # goes round, 4 rotations and 4 moves, where an open map takes 2 moves
+    below, above = pg.node(idx[(0, 1)], 1), pg.node(idx[(2, 1)], 1)
+    assert pg.shortest([below])[0][0, above] == pytest.approx(4 * 2.0 + 4 * 1.0)
+    open_map = build_pose_graph(from_ascii("...\n...\n..."), 4, move_time=1.0, rotate_time=2.0)
+    assert open_map.shortest([open_map.node(1, 1)])[0][0, open_map.node(7, 1)] == pytest.approx(2.0)
     dist, pred = pg.shortest([a])
     b = pg.node(idx[(2, 2)], 1)  # top-right, facing north
     path = pg.path(pred[0], a, b)
@@ -349,11 +359,11 @@ def test_pose_graph_edges_and_costs():
 
 
 def test_pose_graph_diagonals_do_not_cut_corners():
-    g = from_ascii(".#\n..")
+    g = from_ascii("#.\n..")  # row 1 (top): (1, 0) occupied, (1, 1) free
     pg = build_pose_graph(g, 8, 1.0, 1.0)
     idx = {tuple(rc): i for i, rc in enumerate(pg.cells.tolist())}
-    with pytest.raises(GasbenchError):  # NE from (0,0) to (1,1) would clip the obstacle
-        pg.edge_cost(pg.node(idx[(0, 0)], 1), pg.node(idx.get((1, 1), 0), 1))
+    with pytest.raises(GasbenchError, match="no pose-graph edge"):  # NE (0,0) -> (1,1) clips (1, 0)'s corner
+        pg.edge_cost(pg.node(idx[(0, 0)], 1), pg.node(idx[(1, 1)], 1))
     open_map = build_pose_graph(from_ascii("..\n.."), 8, 1.0, 1.0)
     assert open_map.edge_cost(open_map.node(0, 1), open_map.node(3, 1)) == pytest.approx(math.sqrt(2))
 

@@ -134,7 +134,8 @@ def _check_route(plan: Plan, grid) -> None:
     """Before the mission: every pose of every path is a free cell of ``grid``; step 1's
     path starts at the plan's start pose, every later one where the previous step ended,
     each ends at its step's pose and moves along pose-graph edges (no corner cutting); the
-    return path runs from the last step back to the start."""
+    return path runs from the last step back to the start; each step's candidate is the
+    one of its pose."""
     H = int(plan.sensing["n_headings"])
     s = plan.start
     start = _check_pose((s["row"], s["col"], s["heading"]), "start pose (start.row, start.col, start.heading)",
@@ -165,6 +166,16 @@ def _check_route(plan: Plan, grid) -> None:
                 raise GasbenchError(f"plan {key}[{k}]: the diagonal move {poses[k - 1]} -> {poses[k]} cuts the "
                                     "corner of a cell that is not free")
         here, there = tuple(goal), goal_name
+    # Each step's candidate is its pose's: the free cells numbered row by row
+    # (gasbench.candidates), free index x H + heading (the paths ended at the poses, so
+    # every pose is a free cell here).
+    free_rank = np.cumsum(grid.free.ravel()).reshape(grid.shape) - 1
+    for i, step in enumerate(plan.steps):
+        expected = int(free_rank[step.row, step.col]) * H + step.heading
+        if step.candidate != expected:
+            raise GasbenchError(f"plan steps[{i}].candidate = {step.candidate} is not the candidate of its pose "
+                                f"(row {step.row}, col {step.col}, heading {step.heading}) on this grid: "
+                                f"{expected}, its free-cell index x {H} + heading")
 
 
 def scan(robot, fov: float, radius: float, sweep_step: float, tilt: float | None = None,
