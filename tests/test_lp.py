@@ -96,6 +96,21 @@ def test_row_column_generation_from_all_columns(case, primal_restart) -> None:
         _check(lp.solve(c), A, c, obj, 1e-7)
 
 
+def _strategies_used(monkeypatch) -> list[int]:
+    """HiGHS's ``simplex_strategy`` at each LP solve from now on (1 dual, 4 primal)."""
+    import gasbench.planners.lp as lpmod
+
+    used: list[int] = []
+    real = lpmod.run_lp
+
+    def spy(h) -> None:
+        used.append(int(h.getOptionValue("simplex_strategy")[1]))
+        real(h)
+
+    monkeypatch.setattr(lpmod, "run_lp", spy)
+    return used
+
+
 @pytest.mark.parametrize("primal_restart", [True, False])
 def test_row_column_generation_restarts_new_costs_by_primal_simplex(case, monkeypatch, primal_restart) -> None:
     """The first master solve after a cost change runs primal simplex from the last basis
@@ -105,14 +120,7 @@ def test_row_column_generation_restarts_new_costs_by_primal_simplex(case, monkey
 
     A, cost, costs, _ = case
     lp = RowColumnGenerationLP(A, cost, first_rows=3, row_batch=5, col_batch=5, primal_restart=primal_restart)
-    used: list[int] = []
-    real = lpmod.run_lp
-
-    def spy(h) -> None:
-        used.append(int(h.getOptionValue("simplex_strategy")[1]))
-        real(h)
-
-    monkeypatch.setattr(lpmod, "run_lp", spy)
+    used = _strategies_used(monkeypatch)
     starts = []
     for c in costs:
         starts.append(len(used))
@@ -136,18 +144,10 @@ def test_column_generation_solves_by_primal_simplex_after_the_first(case, monkey
     """The column-generation master holds every row, so after its first solve each new
     column set or cost vector leaves the basis primal feasible: primal simplex from then
     on, and still the optimum; ``primal_restart=False`` keeps the dual throughout."""
-    import gasbench.planners.lp as lpmod
 
     A, cost, costs, objs = case
     lp = ColumnGenerationLP(A, cost, batch=5, primal_restart=primal_restart)
-    used: list[int] = []
-    real = lpmod.run_lp
-
-    def spy(h) -> None:
-        used.append(int(h.getOptionValue("simplex_strategy")[1]))
-        real(h)
-
-    monkeypatch.setattr(lpmod, "run_lp", spy)
+    used = _strategies_used(monkeypatch)
     for c, obj in zip(costs, objs, strict=True):
         _check(lp.solve(c), A, c, obj, 1e-7)
     assert len(used) > len(costs)  # pricing rounds as well as cost changes

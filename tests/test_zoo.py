@@ -161,35 +161,31 @@ def test_compare_library_and_table():
     assert len(fig.axes) == 5
 
 
-def test_compare_keeps_going_when_a_planner_crashes(monkeypatch):
-    """A planner's bug (not a GasbenchError) is that planner's error row, naming the
-    exception; the others still run."""
+def _random_planner_raises(monkeypatch, exc: Exception) -> None:
+    """Planning with ``random`` raises ``exc``; every other planner plans as usual."""
     import gasbench.pipeline as pipeline
 
     real = pipeline.plan_scenario
 
-    def plan_or_crash(scenario, planner, **kw):
+    def plan_or_raise(scenario, planner, **kw):
         if planner == "random":
-            raise RuntimeError("index out of range")
+            raise exc
         return real(scenario, planner=planner, **kw)
 
-    monkeypatch.setattr(pipeline, "plan_scenario", plan_or_crash)
+    monkeypatch.setattr(pipeline, "plan_scenario", plan_or_raise)
+
+
+def test_compare_keeps_going_when_a_planner_crashes(monkeypatch):
+    """A planner's bug (not a GasbenchError) is that planner's error row, naming the
+    exception; the others still run."""
+    _random_planner_raises(monkeypatch, RuntimeError("index out of range"))
     t = compare(load_scenario("random-8"), ["random", "greedy"], trials=1).table
     assert t["status"].tolist() == ["error", "ok"]
     assert t.loc[0, "error"] == "RuntimeError: index out of range"
 
 
 def test_compare_keeps_going_when_a_planner_fails(monkeypatch):
-    import gasbench.pipeline as pipeline
-
-    real = pipeline.plan_scenario
-
-    def plan_or_fail(scenario, planner, **kw):
-        if planner == "random":
-            raise GasbenchError("no plan today")
-        return real(scenario, planner=planner, **kw)
-
-    monkeypatch.setattr(pipeline, "plan_scenario", plan_or_fail)
+    _random_planner_raises(monkeypatch, GasbenchError("no plan today"))
     res = compare(load_scenario("random-8"), ["greedy", "random"], trials=1)
     t = res.table
     assert t["status"].tolist() == ["ok", "error"] and t.loc[1, "error"] == "no plan today"
