@@ -100,9 +100,12 @@ STATUSES = ("ok", "error", "timeout")
 LEDGER_NAME = "results.sqlite"
 TASK_SCHEMA = 2                      # bump when a task's meaning changes (changes every id)
 REPLICATE_KEYS = ("map.random.seed", "trials.seed")  # swept keys that are repetitions, not conditions
-#: Scenario sections a plan task's result does not depend on: left out of its id, so that
-#: a new leak or sensor default does not run (and count) every plan again.
-PLAN_INDEPENDENT = ("description", "gas", "sensor", "trials")
+#: Scenario sections and keys a plan task's result does not depend on (they only drive
+#: the simulation and the trials): left out of its id, so that a new leak, sensor or
+#: simulation default does not run (and count) every plan again.
+#: ``tests/test_sweep.py`` checks that changing each leaves the plan as it was.
+PLAN_INDEPENDENT = ("description", "gas", "sensor", "trials", "map.obstacle_height_m", "map.pipes",
+                    "sensing.sweep_step_deg", "sensing.sensor_height_m", "sensing.aim_height_m")
 BLOCK_PLANNERS = "planners"           # a grid block's own planner list
 _SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "tour",
               "time_limit_s", "timeout_s", "seeds", "trials")
@@ -381,7 +384,11 @@ def _identity(scenario_dict: dict[str, Any], kind: str) -> dict[str, Any]:
     d.pop("description", None)
     if kind == "plan":
         for key in PLAN_INDEPENDENT:
-            d.pop(key, None)
+            section, _, name = key.partition(".")
+            if not name:
+                d.pop(section, None)
+            elif isinstance(d.get(section), dict):
+                d[section].pop(name, None)
     m = d.get("map") or {}
     for key in ("ros", "pipes"):
         if isinstance(m.get(key), str):
@@ -434,7 +441,18 @@ def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[
     return out
 
 
-def _check_trial_keys(spec: SweepSpec, keys: list[str], where: str) -> None:
+def _trial_keys(values: Mapping[str, Any], grid: bool) -> set[str]:
+    """The dotted ``trials.*`` keys that ``values`` (overrides, or a grid block's axes when
+    ``grid``) set, also when written as a ``trials: {seed: ...}`` mapping."""
+    keys = {k for k in values if k.startswith("trials.")}
+    section = values.get("trials")
+    for v in (section if grid and isinstance(section, (list, tuple)) else [section]):
+        if isinstance(v, Mapping):
+            keys |= {f"trials.{k}" for k in v}
+    return keys
+
+
+def _check_trial_keys(spec: SweepSpec, keys: set[str], where: str) -> None:
     """Refuse ``trials.seed`` / ``trials.count`` (grid axes or overrides, ``where``) that
     would have no effect: on plan tasks (no trials), or where the spec's own ``seeds`` /
     ``trials`` decide."""
@@ -462,10 +480,10 @@ def expand(spec: SweepSpec) -> list[Task]:
         if spec.overrides:
             base = apply_overrides(base, _spec_files(spec.overrides, spec, f"{where}: overrides"),
                                    where=f"{where}: overrides")
-        _check_trial_keys(spec, list(spec.overrides), f"{where}: overrides")
+        _check_trial_keys(spec, _trial_keys(spec.overrides, grid=False), f"{where}: overrides")
         for block in spec.grid:
             keys = [k for k in block if k != BLOCK_PLANNERS]
-            _check_trial_keys(spec, keys, f"{where}: grid")
+            _check_trial_keys(spec, _trial_keys(block, grid=True), f"{where}: grid")
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
                 label = ", ".join(f"{k}={v!r}" for k, v in params.items())

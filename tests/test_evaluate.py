@@ -204,15 +204,15 @@ def test_leaks_no_trial_can_place_are_refused_before_planning(tmp_path, capsys, 
 
 
 def test_trials_that_cannot_place_their_leaks_are_named_up_front_and_kept_as_failed_rows(tmp_path, capsys):
-    """Seed 2 of random-8 cannot fit 4 leaks 4.5 m apart, seed 3 can: the run goes on."""
+    """Seed 2 of random-8 cannot fit 4 leaks 4.5 m apart, seeds 1 and 3 can: the run goes on."""
     out = tmp_path / "r"
     argv = ["run", "random-8", "--set", "sensing.radius_m=4", "--set", "gas.sources.count=4", "--set",
-            "gas.sources.min_spacing_m=4.5", "--seed", "2", "--trials", "2", "--out", str(out)]
+            "gas.sources.min_spacing_m=4.5", "--seed", "1", "--trials", "3", "--out", str(out)]
     assert main(argv) == 1
     err = capsys.readouterr().err
-    assert "warning: 1 of 2 trials cannot place their leaks (seeds 2) and will be failed rows" in err
+    assert "warning: 1 of 3 trials cannot place their leaks (seeds 2) and will be failed rows" in err
     trials = pd.read_csv(out / "trials.csv")
-    assert trials["seed"].tolist() == [2, 3] and trials["status"].tolist() == ["error", "ok"]
+    assert trials["seed"].tolist() == [1, 2, 3] and trials["status"].tolist() == ["ok", "error", "ok"]
 
 
 def test_run_with_no_placement_cells_fails_clearly(tmp_path, capsys):

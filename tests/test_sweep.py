@@ -178,6 +178,40 @@ def test_a_float_range_has_the_values_as_written():
     assert listed[0].id in {t.id for t in expand(spec)}
     fine = _spec(grid={"sensing.radius_m": {"start": 2.123456789012345, "stop": 3, "step": 0.5}})
     assert fine.grid[0]["sensing.radius_m"] == (2.123456789012345, 2.623456789012345)
+    quarter = _spec(grid={"sensing.radius_m": {"start": 1.0, "stop": 2.0, "step": 0.25}})  # the step's decimals
+    assert quarter.grid[0]["sensing.radius_m"] == (1.0, 1.25, 1.5, 1.75, 2.0)
+
+
+def test_what_plan_ids_leave_out_leaves_the_plan_as_it_was(tmp_path):
+    """Each key of PLAN_INDEPENDENT is left out of plan-task ids: changing it must give the
+    same id and the very same plan (if a planner starts to read one, this fails)."""
+    from gasbench.pipeline import plan_scenario
+    from gasbench.scenario import apply_overrides, load_scenario
+    from gasbench.sweep import PLAN_INDEPENDENT
+
+    (tmp_path / "pipes.yaml").write_text("pipes:\n  - [[1.0, 1.0], [6.0, 1.0]]\n")
+    changes = {"description": "other", "gas.sources.count": 1, "sensor.threshold_ppm_m": 400.0,
+               "trials.count": 3, "map.obstacle_height_m": 1.5, "map.pipes": str(tmp_path / "pipes.yaml"),
+               "sensing.sweep_step_deg": 2.0, "sensing.sensor_height_m": 1.2, "sensing.aim_height_m": 0.4}
+    assert {k.partition(".")[0] if k.partition(".")[0] in ("gas", "sensor", "trials") else k
+            for k in changes} == set(PLAN_INDEPENDENT)
+    base = apply_overrides(load_scenario("random-8"), {"sensing.radius_m": 4.0})
+    plan = plan_scenario(base, planner="greedy").plan.to_dict()
+    base_id = expand(_spec(scenarios=["random-8"], grid={"map.random.n": [8]}))[0].id
+    for key, value in changes.items():
+        other = plan_scenario(apply_overrides(base, {key: value}), planner="greedy").plan.to_dict()
+        assert other["steps"] == plan["steps"] and other["totals"] == plan["totals"], key
+        if key != "trials.count":  # a plan spec refuses trials.* overrides: a scenario file below
+            spec = _spec(scenarios=["random-8"], grid={"map.random.n": [8]},
+                         overrides={"sensing.radius_m": 4.0, key: value})
+            assert expand(spec)[0].id == base_id, key
+    # trials set by the scenario file itself
+    ids = []
+    for i, trials in enumerate(("", "trials: {count: 3, seed: 7}\n")):
+        f = tmp_path / f"s{i}.yaml"
+        f.write_text(f"base: random\nname: same\nmap: {{random: {{n: 8}}}}\n{trials}")
+        ids.append(expand(_spec(scenarios=[str(f)], grid={"map.random.n": [8]}))[0].id)
+    assert ids[0] == ids[1]
 
 
 def test_plan_task_ids_do_not_depend_on_the_leaks_or_the_sensor():
@@ -201,11 +235,13 @@ def test_a_ledger_of_another_task_schema_is_not_resumed(tmp_path, capsys):
     assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "1", "--max-tasks", "1"]) == 0
     with Ledger(out / "results.sqlite") as led:
         assert led.get_meta("task_schema") == sweep.TASK_SCHEMA
-        led.set_meta("task_schema", sweep.TASK_SCHEMA - 1)
+        led.con.execute("DELETE FROM meta WHERE key = 'task_schema'")  # as a ledger made before the key
+        led.con.commit()
     capsys.readouterr()
-    assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "1"]) == 2
-    err = capsys.readouterr().err
-    assert f"ids of task schema {sweep.TASK_SCHEMA - 1}, this gasbench makes schema {sweep.TASK_SCHEMA}" in err
+    for dry in ([], ["--dry-run"]):
+        assert main(["sweep", str(SMOKE), "--out", str(out), "--workers", "1", *dry]) == 2
+        err = capsys.readouterr().err
+        assert f"ids of task schema 1, this gasbench makes schema {sweep.TASK_SCHEMA}" in err, dry
     with pytest.raises(GasbenchError, match="task schema"):  # the library path too
         run_sweep(expand(load_spec(SMOKE)), out, workers=1)
     assert main(["report", str(out), "--no-figures"]) == 0
@@ -267,6 +303,10 @@ def test_a_grid_over_the_trial_seed_and_count_sets_each_tasks_trials():
      "overrides: 'trials.seed' and the spec's 'seeds'"),
     ({"kind": "run", "trials": 2, "overrides": {"trials.count": 7}},
      "overrides: 'trials.count' and the spec's 'trials'"),
+    # the same, written as mappings
+    ({"kind": "run", "trials": 2, "overrides": {"trials": {"count": 7}}},
+     "overrides: 'trials.count' and the spec's 'trials'"),
+    ({"kind": "plan", "grid": {"trials": [{"seed": 0}, {"seed": 1}]}}, "grid: 'trials.seed' has no effect"),
 ])
 def test_a_grid_over_the_trials_that_would_be_ignored_is_refused(data, message):
     spec = spec_from_dict({"name": "r", "scenarios": ["random-8"], "planners": ["greedy"], **data})
