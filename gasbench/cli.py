@@ -273,24 +273,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     seed = scenario.trials.seed if args.seed is None else args.seed
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = _fresh_dir(Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{stamp}", args.force)
-    from gasbench.evaluate import draw_trial, gas_map, placement_cells, trial_rng
+    from gasbench.evaluate import draw_trial, gas_map, placement_cells, trial_rng, unplaceable_trials
     from gasbench.pipeline import load_problem
 
     problem = load_problem(scenario)
     places = placement_cells(scenario, problem.grid)
-    if len(places) == 0:
-        spec = scenario.gas.sources
-        raise GasbenchError(f"{scenario.path or scenario.name}: gas.sources.placement '{spec.placement}' "
-                            "finds no cell for a source on this map")
-    # Every trial's leaks, before planning (cheap): a count or spacing that no trial can
-    # place is one error here, not a failed row per trial after the plan; trials that
-    # cannot are named up front and recorded as failed.
-    unplaced: dict[int, str] = {}
-    for s in range(seed, seed + n_trials):
-        try:
-            draw_trial(scenario, problem.grid, s, trial_rng(scenario, s), places)
-        except GasbenchError as exc:
-            unplaced[s] = str(exc)
+    # Every trial's leaks, before planning: trials that cannot place them are named up
+    # front and recorded as failed; if none can, that is the error.
+    unplaced = unplaceable_trials(scenario, problem.grid, range(seed, seed + n_trials), places)
     if unplaced:
         given = [k for k in ("gas.sources.count", "gas.sources.min_spacing_m", "gas.sources.placement")
                  if k in _parse_settings(getattr(args, "settings", []))]

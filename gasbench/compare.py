@@ -109,7 +109,7 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
     A planner that fails becomes a row with ``status = "error"`` and the message; the
     others go on.
     """
-    from gasbench.evaluate import run_trials
+    from gasbench.evaluate import run_trials, unplaceable_trials
     from gasbench.pipeline import check_time_limit, load_problem, plan_scenario
 
     names = _check_planners(planners)
@@ -124,6 +124,9 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
     seeds = tuple(range(first, first + int(trials)))
     say = on_event or (lambda _msg: None)
     problem = problem or load_problem(scenario)
+    unplaced = unplaceable_trials(scenario, problem.grid, seeds)
+    if len(unplaced) == len(seeds):  # before planning every planner for trials that cannot run
+        raise GasbenchError(f"no trial can place its leaks: {next(iter(unplaced.values()))}")
     rows: list[dict[str, Any]] = []
     trial_frames: list[pd.DataFrame] = []
     plans: dict[str, Any] = {}

@@ -173,6 +173,21 @@ def draw_trial(scenario: Scenario, grid: OccupancyGrid, seed: int, rng: np.rando
     return TrialSetup(seed, tuple(sources), Wind(speed, direction), stability)
 
 
+def unplaceable_trials(scenario: Scenario, grid: OccupancyGrid, seeds: Sequence[int],
+                       places: np.ndarray | None = None) -> dict[int, str]:
+    """The trial seeds whose leaks cannot be placed (count, spacing, no cell), with the
+    reason.  Drawing a trial's leaks is cheap, so callers check every trial before
+    planning: a setting no trial can satisfy is one error, not a failed row per trial."""
+    places = placement_cells(scenario, grid) if places is None else places
+    out: dict[int, str] = {}
+    for s in seeds:
+        try:
+            draw_trial(scenario, grid, int(s), trial_rng(scenario, int(s)), places)
+        except GasbenchError as exc:
+            out[int(s)] = str(exc)
+    return out
+
+
 def field_of(scenario: Scenario, grid: OccupancyGrid, setup: TrialSetup) -> PlumeField:
     g = scenario.gas
     return PlumeField(setup.sources, setup.wind, setup.stability, min_wind_speed=g.min_wind_m_s,

@@ -219,3 +219,15 @@ def test_cli_compare_bad_input(tmp_path, capsys):
     assert "seed must be >= 0, got -1" in capsys.readouterr().err
     assert main(["compare", "nowhere", "--out", str(tmp_path / "c")]) == 2
     assert "unknown scenario" in capsys.readouterr().err
+
+
+def test_compare_refuses_leaks_no_trial_can_place_before_planning(monkeypatch):
+    import gasbench.pipeline as pipeline
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned before the leak check")
+
+    monkeypatch.setattr(pipeline, "plan_scenario", no_planning)
+    s = apply_overrides(load_scenario("random-8"), {"gas.sources.min_spacing_m": 100.0})
+    with pytest.raises(GasbenchError, match=r"no trial can place its leaks: .*only 1 of gas\.sources\.count = 2"):
+        compare(s, ["greedy", "random"], trials=2)
