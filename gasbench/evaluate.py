@@ -86,16 +86,46 @@ def sensor_of(scenario: Scenario) -> TDLAS:
 # -- source placement -------------------------------------------------------------------
 
 def _pipe_points(pipes: Sequence[Sequence[tuple[float, float]]], spacing: float) -> np.ndarray:
-    """Points every ``spacing`` [m] along the pipe polylines, (n, 2)."""
+    """Evenly spaced points along the pipe polylines, (n, 2) [m]: each segment is cut into
+    equal pieces of at most ``spacing`` [m], with a point at the middle of each piece.
+
+    Middles, not the pieces' ends: the runs' vertices sit at cell centres (as
+    ``scenarios/make_maps.py`` draws them), so with a quarter-cell spacing every fourth
+    end would lie on a cell edge, where the cell a leak belongs to (which configurations
+    cover it, which wall it sits on) would be settled by rounding, not by its position.
+    """
     pts = []
     for run in pipes:
         run = np.asarray(run, dtype=float)
         for a, b in itertools.pairwise(run):
             n = max(1, math.ceil(np.linalg.norm(b - a) / spacing))
-            t = np.arange(n) / n
+            t = (np.arange(n) + 0.5) / n
             pts.append(a + t[:, None] * (b - a))
-        pts.append(run[-1:])
     return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+EDGE_NUDGE_M = 1e-3  # [m] a leak on a cell edge is moved this far into a cell it may be in
+
+
+def _off_edges(pts: np.ndarray, grid: OccupancyGrid, allowed: np.ndarray) -> np.ndarray:
+    """``pts`` [m] with every point on a cell edge moved ``EDGE_NUDGE_M`` into a
+    neighbouring cell where ``allowed`` (first the side ``world_to_cell`` would give, then
+    the other), so that the cell a leak belongs to follows from its position.  A pipe
+    drawn on a wall face, the edge between a free and an occupied cell, keeps its points
+    on the free side.  Points with no allowed side are returned as they are."""
+    out = np.array(pts, dtype=float, copy=True)
+    s = grid.cell_size
+    for axis in (0, 1):
+        u = (out[:, axis] - grid.origin[axis]) / s
+        for i in np.flatnonzero(np.abs(u - np.round(u)) <= 1e-9):
+            for sign in (1.0, -1.0):
+                q = out[i].copy()
+                q[axis] += sign * EDGE_NUDGE_M
+                r, c = grid.world_to_cell(q[0], q[1])
+                if grid.contains(r, c) and allowed[r, c]:
+                    out[i] = q
+                    break
+    return out
 
 
 def placement_cells(scenario: Scenario, grid: OccupancyGrid) -> np.ndarray:
@@ -113,7 +143,7 @@ def placement_cells(scenario: Scenario, grid: OccupancyGrid) -> np.ndarray:
         pipes = scenario.load_pipes()
         if not pipes:
             raise GasbenchError(f"{scenario.path or scenario.name}: gas.sources.pipes_only needs map.pipes")
-        pts = _pipe_points(pipes, spacing=grid.cell_size / 4)
+        pts = _off_edges(_pipe_points(pipes, spacing=grid.cell_size / 4), grid, wall_adjacent)
         r, c = grid.world_to_cell(pts[:, 0], pts[:, 1])
         ok = grid.contains(r, c)
         ok[ok] &= wall_adjacent[r[ok], c[ok]]

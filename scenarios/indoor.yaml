@@ -33,7 +33,7 @@ gas:
     pipes_only: true              # leaks sit on the pipe runs along the walls
     min_spacing_m: 4.0
     height_m: 0.5                 # pipes run at about knee height along the walls
-    rate_g_s: [0.1, 0.5]          # a ~1 mm hole in a 1-3 bar(g) line: 0.1-0.5 g/s (8-45 l/min)
+    rate_g_s: [0.1, 0.5]          # a ~1 mm hole in a 1-3 bar(g) line: 0.1-0.5 g/s (9-46 L/min)
   wind:
     speed_m_s: [0.1, 0.5]         # indoor air movement in a ventilated hall
     direction_deg: [0.0, 360.0]

@@ -147,6 +147,30 @@ def test_indoor_pipes_only_places_on_pipes():
     assert len(pts) > 100 and max(dist_to_pipes(q) for q in pts[::25]) < 1e-6
 
 
+def test_pipe_leaks_belong_to_one_cell():
+    # every placement point lies inside one cell: a point on a cell edge would have its
+    # cell (coverage, wall) settled by rounding, and a quarter of them used to be on one
+    s = load_scenario("indoor")
+    grid = s.load_grid()
+    pts = placement_cells(s, grid)
+    u = (pts - np.asarray(grid.origin)) / grid.cell_size
+    assert len(pts) > 600 and (np.abs(u - np.round(u)) > 0.1).all()
+
+
+def test_a_pipe_on_a_wall_face_keeps_its_leaks_on_the_free_side(tmp_path):
+    # runs drawn on the faces of the top and right walls of ROOMS: the edges between
+    # free and occupied cells, where world_to_cell gives the occupied side
+    (tmp_path / "pipes.yaml").write_text("pipes:\n  - [[1.0, 6.0], [9.0, 6.0]]\n  - [[9.0, 1.0], [9.0, 6.0]]\n")
+    s = rooms_scenario(**{"map.pipes": str(tmp_path / "pipes.yaml"), "gas.sources.pipes_only": True})
+    grid = s.load_grid()
+    pts = placement_cells(s, grid)
+    assert len(pts) == 32 + 20  # every quarter metre of both runs
+    r, c = grid.world_to_cell(pts[:, 0], pts[:, 1])
+    assert grid.free[r, c].all()
+    on_top = np.isclose(pts[:, 1], 6.0 - 1e-3)
+    assert on_top.sum() == 32 and np.isclose(pts[~on_top, 0], 9.0 - 1e-3).all()
+
+
 def test_score_definitions():
     conf = pd.DataFrame({"positive": [True, True, False, False], "first_positive_s": [5.0, 9.0, np.nan, np.nan]})
     covers = np.array([[True, False], [False, False], [True, False], [False, True]])

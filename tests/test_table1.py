@@ -52,11 +52,11 @@ def test_table1_indoor(indoor_run, capsys):
         assert row in table
     # seed 0 is deterministic: the figures README quotes, and the table says them
     totals = tuple(int(trials[k].sum()) for k in ("detected", "false_positives", "false_negatives"))
-    assert totals == (39, 49, 3)
-    assert "| Detected | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 4 | 3 | 4 | 39 |" in table
-    assert "| False Positive | 3 | 4 | 1 | 6 | 3 | 7 | 7 | 11 | 3 | 4 | 49 |" in table
-    assert "| False Negative | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 0 | 2 | 0 | 3 |" in table
-    assert "Detection rate: 39/40 sources (97.5%)" in table
+    assert totals == (38, 42, 2)
+    assert "| Detected | 4 | 4 | 4 | 4 | 3 | 4 | 4 | 4 | 3 | 4 | 38 |" in table
+    assert "| False Positive | 6 | 6 | 4 | 4 | 3 | 6 | 3 | 3 | 2 | 5 | 42 |" in table
+    assert "| False Negative | 0 | 0 | 0 | 0 | 1 | 0 | 0 | 0 | 1 | 0 | 2 |" in table
+    assert "Detection rate: 38/40 sources (95.0%)" in table
     # every trial draws its own leaks, wind and stability from the scenario's ranges
     src = pd.read_csv(indoor_run / "sources.csv")
     assert src["rate_g_s"].between(0.1, 0.5).all() and src["rate_g_s"].nunique() == 40
