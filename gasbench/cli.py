@@ -7,6 +7,8 @@ returns 2, so no traceback reaches a user for a mistake of theirs.
 from __future__ import annotations
 
 import argparse
+import io
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -548,6 +550,17 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTRA_PARSERS: list[Callable[[argparse._SubParsersAction], None]] = []
 
 
+def _drop_stdout() -> None:
+    """Point stdout's file descriptor at the null device, so that the interpreter's last
+    flush of what is still buffered cannot fail again."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass  # stdout is no real file (e.g. replaced by a test); nothing is flushed there
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 bad input, 130 interrupted)."""
     parser = build_parser()
@@ -562,7 +575,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.simplefilter("default")
     warnings.formatwarning = lambda msg, cat, *a, **k: f"gasbench {args.command}: warning: {msg}\n"
     try:
-        return _COMMANDS[args.command](args)
+        code = _COMMANDS[args.command](args)
+        sys.stdout.flush()  # here, so that a reader gone away is caught below
+        return code
+    except BrokenPipeError:
+        # stdout's reader went away (`gasbench sweep ... --dry-run | head`): stop quietly,
+        # as a Unix filter does
+        _drop_stdout()
+        return 141  # 128 + SIGPIPE
     except GasbenchError as exc:
         print(f"gasbench {args.command}: error: {exc}", file=sys.stderr)
         return 2

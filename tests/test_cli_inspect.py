@@ -195,3 +195,22 @@ def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, ca
     assert main(["inspect", "random-6"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"out of memory ({shown})" in err and "smaller map" in err
+
+
+@pytest.mark.parametrize("argv", [["scenarios"], ["sweep", "experiments/sensitivity.yaml", "--dry-run"]])
+def test_a_reader_that_goes_away_ends_the_command_quietly(argv, tmp_path):
+    # `gasbench ... | head`: stdout's reader is gone before the command writes anything
+    import os
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        extra = ["--out", str(tmp_path / "dry")] if argv[0] == "sweep" else []
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # stdout buffered, as in a shell
+        p = subprocess.run([sys.executable, "-m", "gasbench", *argv, *extra], stdout=write_end,
+                           stderr=subprocess.PIPE, cwd=repo, env=env, timeout=120)
+    finally:
+        os.close(write_end)
+    assert p.returncode == 141 and p.stderr == b""
