@@ -91,6 +91,19 @@ def check_time_limit(value: float | None, name: str = "time_limit") -> float | N
     return value
 
 
+def _own_order(cover: Cover, tour_nodes: np.ndarray) -> list[int] | None:
+    """The planner's own visiting order (an online planner's ``Cover.info["order"]``) as
+    tour-node positions, start first, each once; None when the planner has none or it
+    does not visit exactly the selection."""
+    own = cover.info.get("order") if isinstance(cover.info, dict) else None
+    if not own:
+        return None
+    position = {int(c): i for i, c in enumerate(tour_nodes[1:], start=1)}
+    if set(map(int, own)) != set(position):
+        return None
+    return [0, *dict.fromkeys(position[int(c)] for c in own)]
+
+
 def plan_scenario(
     scenario: Scenario,
     planner: str = "conv-spp",
@@ -125,7 +138,8 @@ def plan_scenario(
     D = dist[:, tour_nodes]
     timings["distances"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    tr = plan_tour(D, tour, time_limit=time_limit if time_limit is not None else 60.0)
+    tr = plan_tour(D, tour, time_limit=time_limit if time_limit is not None else 60.0,
+                   order=_own_order(cover, tour_nodes))
     timings["tour"] = time.perf_counter() - t2
     plan = build_plan(
         scenario=scenario.name, grid=problem.grid, cands=problem.cands, graph=problem.graph, cover=cover,

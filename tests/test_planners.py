@@ -416,7 +416,53 @@ def test_exact_tour_proves_long_tours_exactly():
         _, hk_cost = _held_karp(D)
         ex = exact_tour(D, time_limit=120)  # 14 configurations: the ILP, not Held-Karp
         assert ex.optimal and ex.cost == pytest.approx(hk_cost, abs=1e-6)
-        assert ex.lower_bound <= hk_cost + 1e-6
+        assert ex.lower_bound == pytest.approx(hk_cost, abs=1e-6)
+
+
+def test_an_exact_tour_stopped_by_its_time_limit_says_so():
+    from gasbench.planners.tour import _ilp_tour
+
+    D = random_D(40, 3)
+    start = repetitive_nearest_neighbour(D)
+    _, best, proven, best_bound = _ilp_tour(D, 120, start)  # about 1 s here
+    assert proven and best > 0 and best_bound == pytest.approx(best)
+    order, cost, optimal, bound = _ilp_tour(D, 0.05, start)  # far too short to prove it
+    assert not optimal and tour_cost(D, order) == pytest.approx(cost)
+    assert best - 1e-9 <= cost <= tour_cost(D, start) + 1e-9
+    assert 0.0 <= bound <= best + 1e-6  # a valid bound, whatever the machine's speed
+
+
+def test_plan_tour_claims_optimal_only_where_proven():
+    for n in (1, 2):  # one tour only
+        t = plan_tour(random_D(n, 0))
+        assert t.optimal and t.lower_bound == t.cost
+    for method in ("rnn", "improved"):
+        t = plan_tour(random_D(6, 0), method)
+        assert not t.optimal and t.lower_bound == 0.0
+
+
+def test_improve_tour_turns_a_three_node_tour_round():
+    D = np.array([[0.0, 1.0, 10.0], [10.0, 0.0, 1.0], [1.0, 10.0, 0.0]])  # 0 -> 1 -> 2 -> 0 costs 3
+    assert improve_tour(D, [0, 2, 1]) == [0, 1, 2]
+
+
+def test_plan_tour_keeps_a_given_tour_where_it_is_cheaper():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        D = random_D(7, int(rng.integers(1 << 30)))
+        given = [0, *rng.permutation(np.arange(1, 7)).tolist()]
+        t = plan_tour(D, "improved", order=given)
+        assert t.cost <= min(tour_cost(D, improve_tour(D, given)), plan_tour(D).cost) + 1e-9
+        assert exact_tour(D).cost <= plan_tour(D, "exact", order=given).cost + 1e-9
+    # the case a review found: next-best-smell's own order beats the improved rnn tour
+    from gasbench.pipeline import load_problem, plan_scenario
+    from gasbench.scenario import load_scenario
+
+    s = load_scenario("random-12-s2")
+    res = plan_scenario(s, "next-best-smell", problem=load_problem(s))
+    assert res.plan.mission_time_s <= res.cover.info["online_mission_time_s"] == 134.0
+    with pytest.raises(GasbenchError, match="a given tour must visit"):
+        plan_tour(random_D(4, 0), order=[1, 0, 2, 3])
 
 
 def test_improve_tour_ends_at_a_local_optimum():

@@ -20,6 +20,7 @@ import dataclasses
 import enum
 import math
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def improve_tour(D: np.ndarray, order: list[int], max_passes: int | None = None)
     """
     t = list(order)
     n = len(t)
-    if n <= 3:
+    if n <= 2:  # one tour only; with 3 nodes its two directions may differ in cost
         return t
     eps = 1e-9
     passes = 0
@@ -279,8 +280,15 @@ def exact_tour(D: np.ndarray, time_limit: float = 60.0, start: list[int] | None 
     return Tour(tuple(order), cost, TourMethod.EXACT, optimal, bound, time.perf_counter() - t0)
 
 
-def plan_tour(D: np.ndarray, method: str | TourMethod = TourMethod.IMPROVED, time_limit: float = 60.0) -> Tour:
-    """A closed tour from node 0 over all nodes of the travel-time matrix ``D`` [s]."""
+def plan_tour(D: np.ndarray, method: str | TourMethod = TourMethod.IMPROVED, time_limit: float = 60.0,
+              order: Sequence[int] | None = None) -> Tour:
+    """A closed tour from node 0 over all nodes of the travel-time matrix ``D`` [s].
+
+    ``order``, if given, is a tour the caller already has (e.g. an online planner's own
+    visiting order, node 0 first): ``improved`` then also improves it and keeps the
+    cheaper of the two local optima (rnn's on a tie), and ``exact`` starts its ILP from
+    that one, so neither ends above the caller's tour.  ``rnn`` ignores it.
+    """
     D = np.asarray(D, dtype=float)
     if D.ndim != 2 or D.shape[0] != D.shape[1] or D.shape[0] < 1:
         raise GasbenchError(f"travel-time matrix must be square and non-empty, got shape {D.shape}")
@@ -295,15 +303,28 @@ def plan_tour(D: np.ndarray, method: str | TourMethod = TourMethod.IMPROVED, tim
         names = [m.value for m in TourMethod]
         raise GasbenchError(f"unknown tour method '{method}'{did_you_mean(str(method), names)}; "
                             f"allowed: {', '.join(names)}") from None
+    given = None
+    if order is not None:
+        given = [int(v) for v in order]
+        if sorted(given) != list(range(D.shape[0])) or given[0] != 0:
+            raise GasbenchError(f"a given tour must visit the nodes 0..{D.shape[0] - 1} once each, starting at 0; "
+                                f"got {given}")
     t0 = time.perf_counter()
+
+    def best_improved() -> list[int]:
+        best = improve_tour(D, repetitive_nearest_neighbour(D))
+        if given is not None:
+            other = improve_tour(D, given)
+            if tour_cost(D, other) < tour_cost(D, best) - 1e-9:
+                best = other
+        return best
+
     if key == TourMethod.EXACT:
-        return exact_tour(D, time_limit)
-    order = repetitive_nearest_neighbour(D)
-    if key == TourMethod.IMPROVED:
-        order = improve_tour(D, order)
-    cost = tour_cost(D, order)
+        return exact_tour(D, time_limit, start=best_improved() if given is not None else None)
+    tour = repetitive_nearest_neighbour(D) if key == TourMethod.RNN else best_improved()
+    cost = tour_cost(D, tour)
     optimal = D.shape[0] <= 2  # with one configuration there is only one tour
-    return Tour(tuple(order), cost, key, optimal, cost if optimal else 0.0, time.perf_counter() - t0)
+    return Tour(tuple(tour), cost, key, optimal, cost if optimal else 0.0, time.perf_counter() - t0)
 
 
 TOUR_METHODS = tuple(m.value for m in TourMethod)
