@@ -94,6 +94,20 @@ def test_online_planners_are_deterministic_and_random_uses_its_seed():
     nbs = select(problem, "next-best-smell", weights={"travel": 0.0, "gain": 1.0, "sensing": 0.0})
     first = nbs.info["order"][0]
     assert np.diff(problem.cands.VT.indptr)[first] == np.diff(problem.cands.VT.indptr).max()
+    # with the travel weight only it is nearest-first, ties going to the lowest index
+    nearest = select(problem, "next-best-smell", weights={"travel": 1.0, "gain": 0.0, "sensing": 0.0})
+    env = InspectionEnv(problem=problem, sim=False)
+    _, info = env.reset(seed=0)
+    ties = 0
+    for chosen in nearest.info["order"]:
+        cand = np.flatnonzero(info["action_mask"])
+        travel = env.travel_times()[cand]
+        best = cand[travel == travel.min()]
+        ties += best.size > 1
+        assert chosen == best[0]
+        _, _, _, _, info = env.step(chosen)
+    env.close()
+    assert ties > 0  # the tie-break was exercised
 
 
 def test_lawnmower_route_is_a_boustrophedon():
@@ -107,8 +121,10 @@ def test_lawnmower_route_is_a_boustrophedon():
     lane0 = [c for r, c in stops if r == rows[0]]
     lane1 = [c for r, c in stops if r != rows[0] and r == sorted(set(rows))[1]]
     assert lane0 == sorted(lane0) and lane1 == sorted(lane1, reverse=True)
-    for k in range(0, len(route), H):  # every heading at each stop
-        assert sorted(c % H for c in route[k:k + H]) == list(range(H))
+    for k in range(0, len(route), H):  # every heading at each stop, from the lane's direction
+        lane = sorted(set(rows)).index(problem.graph.pose(route[k])[0])
+        first = 0 if lane % 2 == 0 else H // 2  # east on even lanes, west on odd ones
+        assert [c % H for c in route[k:k + H]] == [(first + j) % H for j in range(H)]  # counter-clockwise
 
 
 def test_exact_counts_its_conv_spp_warm_start_in_its_time():
@@ -132,6 +148,13 @@ def test_bad_planner_input():
         select(problem, "next-best-smell", weights={"time": 1.0})
     with pytest.raises(GasbenchError, match="spacing"):
         select(problem, "lawnmower", lane_spacing_m=0.0)
+    for bad in (float("nan"), float("inf"), -1.0):
+        with pytest.raises(GasbenchError, match="weights must be finite"):
+            select(problem, "next-best-smell", weights={"travel": bad})
+    with pytest.raises(GasbenchError, match="weights must be numbers"):
+        select(problem, "next-best-smell", weights={"gain": "lots"})
+    with pytest.raises(GasbenchError, match="spacing must be finite"):
+        select(problem, "lawnmower", lane_spacing_m=float("inf"))
 
 
 @pytest.mark.parametrize("name", ONLINE_PLANNERS)
@@ -231,3 +254,26 @@ def test_compare_refuses_leaks_no_trial_can_place_before_planning(monkeypatch):
     s = apply_overrides(load_scenario("random-8"), {"gas.sources.min_spacing_m": 100.0})
     with pytest.raises(GasbenchError, match=r"no trial can place its leaks: .*only 1 of gas\.sources\.count = 2"):
         compare(s, ["greedy", "random"], trials=2)
+
+
+def test_compare_reports_the_coverage_of_the_plan(monkeypatch):
+    """A plan that misses cells shows it in the coverage column (every shipped planner
+    covers all free cells, so the column is 1.0 in practice)."""
+    import dataclasses
+
+    import gasbench.pipeline as pipeline
+
+    real = pipeline.plan_scenario
+    short = {}
+
+    def plan_without_last_step(scenario, planner, **kw):
+        res = real(scenario, planner=planner, **kw)
+        short["plan"] = dataclasses.replace(res.plan, steps=res.plan.steps[:-1])
+        return dataclasses.replace(res, plan=short["plan"])
+
+    monkeypatch.setattr(pipeline, "plan_scenario", plan_without_last_step)
+    s = load_scenario("random-10")
+    t = compare(s, ["greedy"], trials=1).table
+    cands = load_problem(s).cands
+    expected = 1.0 - cands.uncovered(short["plan"].candidates).size / cands.n_free
+    assert 0.0 < expected < 1.0 and t.loc[0, "coverage"] == pytest.approx(expected)

@@ -79,7 +79,12 @@ class InspectionEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     complete episode is minus the mission time.  On the step that completes the
     coverage the **return to the start pose** is charged too, so that the return equals
     ``−Plan.mission_time_s`` of a plan visiting the same configurations in the same
-    order (mission time includes the return, paper §V).  The named terms are in
+    order (mission time includes the return, paper §V), provided the plan's last step
+    is the one that completes the coverage.  That holds in any order for an irredundant
+    cover (every configuration sees a cell no other one does).  A plan with steps that
+    see nothing new by the time they come (a lawnmower's or random plan, re-ordered by
+    the tour) ends the episode at the step that completes the coverage, before the plan
+    ends.  The named terms are in
     ``info["reward_terms"]``: ``travel`` [−s], ``sensing`` [−s], ``return`` [−s]; they
     sum to the reward.
 

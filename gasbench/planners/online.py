@@ -19,6 +19,7 @@ order are kept in ``Cover.info["order"]`` and ``Cover.info["online_mission_time_
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -115,9 +116,12 @@ def next_best_smell(problem: Problem, **opts: Any) -> Cover:
     given = opts.get("weights") or {}
     if not isinstance(given, dict) or set(given) - set(w):
         raise GasbenchError(f"next-best-smell: weights must be a dict with keys among {sorted(w)}, got {given!r}")
-    w.update({k: float(v) for k, v in given.items()})
-    if any(v < 0 for v in w.values()) or sum(w.values()) <= 0:
-        raise GasbenchError(f"next-best-smell: weights must be >= 0 and not all zero, got {w}")
+    try:
+        w.update({k: float(v) for k, v in given.items()})
+    except (TypeError, ValueError):
+        raise GasbenchError(f"next-best-smell: weights must be numbers, got {given!r}") from None
+    if not all(math.isfinite(v) and v >= 0 for v in w.values()) or sum(w.values()) <= 0:
+        raise GasbenchError(f"next-best-smell: weights must be finite, >= 0 and not all zero, got {w}")
     cost = np.asarray(problem.cost, dtype=float)
 
     def choose(env: InspectionEnv, info: dict[str, Any]) -> int | None:
@@ -154,8 +158,8 @@ def lawnmower_route(problem: Problem, lane_spacing_m: float | None = None,
     r_m = problem.scenario.sensing.radius_m
     lane_m = r_m if lane_spacing_m is None else float(lane_spacing_m)
     stop_m = r_m if stop_spacing_m is None else float(stop_spacing_m)
-    if not (lane_m > 0 and stop_m > 0):
-        raise GasbenchError(f"lawnmower: lane and stop spacing must be > 0 m, got {lane_m}, {stop_m}")
+    if not (math.isfinite(lane_m) and math.isfinite(stop_m) and lane_m > 0 and stop_m > 0):
+        raise GasbenchError(f"lawnmower: lane and stop spacing must be finite and > 0 m, got {lane_m}, {stop_m}")
     d_lane = max(1, round(lane_m / grid.cell_size))
     d_stop = max(1, round(stop_m / grid.cell_size))
     free = grid.free
