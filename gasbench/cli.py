@@ -447,9 +447,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     fig.savefig(out / "readings.png", dpi=130)
     plt.close(fig)
     thr = scenario.sensor.threshold_ppm_m
-    _out(f"{'step':>4} {'x [m]':>7} {'y [m]':>7} {'yaw':>5} {'arrival [s]':>11} {'max [ppm·m]':>12}  positive")
+    _out(f"{'step':>4} {'x [m]':>7} {'y [m]':>7} {'yaw [°]':>7} {'arrival [s]':>11} {'max [ppm·m]':>12}  positive")
     for _, r in ex.configurations.iterrows():
-        _out(f"{int(r['step']) + 1:>4} {r['x']:7.2f} {r['y']:7.2f} {math.degrees(r['yaw']):5.0f} "
+        _out(f"{int(r['step']) + 1:>4} {r['x']:7.2f} {r['y']:7.2f} {math.degrees(r['yaw']):7.0f} "
              f"{r['arrival_s']:11.1f} {r['max_reading']:12.0f}  {'yes' if r['max_reading'] > thr else ''}")
     _out("sources: " + "; ".join(f"({s.x:.2f}, {s.y:.2f}) {s.rate:.3f} g/s" for s in setup.sources))
     _out(f"mission time {ex.mission_time_s:.1f} s; {int(ex.beams['step'].size)} beams")
@@ -536,7 +536,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="run a benchmark, print its table and write CSV")
     p.add_argument("name", choices=sorted(BENCHMARKS), help="which benchmark")
     p.add_argument("--csv", metavar="FILE", help="where to write the table (default bench_NAME.csv)")
-    p.add_argument("--sizes", metavar="N,N,...", help="map sizes to run (default: the issue's set)")
+    import inspect
+
+    from gasbench.bench import SIZED
+
+    sizes = {name: inspect.signature(BENCHMARKS[name]).parameters["sizes"].default for name in SIZED}
+    defaults = "; ".join(f"{name} " + ",".join(map(str, n)) for name, n in sizes.items())
+    p.add_argument("--sizes", metavar="N,N,...", help=f"map sizes to run, for {' and '.join(SIZED)} "
+                   f"(default: {defaults})")
 
     from gasbench.sweep import register_cli
     register_cli(sub, _COMMANDS)
