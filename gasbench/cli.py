@@ -443,7 +443,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     src = np.array([[s.x, s.y] for s in setup.sources])
     fig = plot_execution(grid, ex, sources=src, title=f"{scenario.name}: {len(plan.steps)} sweeps, "
                          f"wind {setup.wind.speed:.2f} m/s towards {math.degrees(setup.wind.direction):.0f}°, "
-                         f"class {setup.stability}")
+                         f"class {setup.stability}", threshold=scenario.sensor.threshold_ppm_m)
     fig.savefig(out / "readings.png", dpi=130)
     plt.close(fig)
     thr = scenario.sensor.threshold_ppm_m
@@ -557,22 +557,49 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTRA_PARSERS: list[Callable[[argparse._SubParsersAction], None]] = []
 
 
-def _drop_stdout() -> None:
-    """Point stdout's file descriptor at the null device, so that the interpreter's last
-    flush of what is still buffered cannot fail again."""
-    try:
-        null = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, sys.stdout.fileno())
-        os.close(null)
-    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
-        pass  # stdout is no real file (e.g. replaced by a test); nothing is flushed there
+def _drop_output() -> None:
+    """Point stdout's and stderr's file descriptors at the null device, so that the
+    interpreter's last flush of what is still buffered in either cannot fail again."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            try:
+                os.dup2(null, stream.fileno())
+            finally:
+                os.close(null)
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            pass  # closed, or no real file (e.g. replaced by a test): nothing is flushed there
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 bad input, 130 interrupted)."""
+    """Run the CLI; returns the exit code (0 ok, 2 bad input, 130 interrupted, 141 the
+    reader of the output went away)."""
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # the reader of stdout or stderr went away (`gasbench sweep ... --dry-run | head`):
+        # stop quietly, as a Unix filter does.  (A broken pipe elsewhere would surface as
+        # the command's own error: Dask and the worker pools wrap theirs.)
+        _drop_output()
+        return 141  # 128 + SIGPIPE
+
+
+def _flush() -> None:
+    """Flush stdout and stderr now, inside main's ``try``, so that a reader gone away is
+    caught there rather than at the interpreter's exit (a closed stream is None)."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit:  # --help, or a usage error: what argparse printed goes out here
+        _flush()
+        raise
     args.argv = argv
     if not args.command:
         parser.print_help()
@@ -583,13 +610,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     warnings.formatwarning = lambda msg, cat, *a, **k: f"gasbench {args.command}: warning: {msg}\n"
     try:
         code = _COMMANDS[args.command](args)
-        sys.stdout.flush()  # here, so that a reader gone away is caught below
+        _flush()
         return code
-    except BrokenPipeError:
-        # stdout's reader went away (`gasbench sweep ... --dry-run | head`): stop quietly,
-        # as a Unix filter does
-        _drop_stdout()
-        return 141  # 128 + SIGPIPE
     except GasbenchError as exc:
         print(f"gasbench {args.command}: error: {exc}", file=sys.stderr)
         return 2

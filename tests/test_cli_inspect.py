@@ -197,9 +197,12 @@ def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, ca
     assert err.count("\n") == 1 and f"out of memory ({shown})" in err and "smaller map" in err
 
 
-@pytest.mark.parametrize("argv", [["scenarios"], ["sweep", "experiments/sensitivity.yaml", "--dry-run"]])
-def test_a_reader_that_goes_away_ends_the_command_quietly(argv, tmp_path):
-    # `gasbench ... | head`: stdout's reader is gone before the command writes anything
+@pytest.mark.parametrize("argv, stream", [(["scenarios"], "stdout"), (["--help"], "stdout"),
+                                          (["run", "--help"], "stdout"),
+                                          (["sweep", "experiments/sensitivity.yaml", "--dry-run"], "stdout"),
+                                          (["run", "no-such-scenario"], "stderr")])
+def test_a_reader_that_goes_away_ends_the_command_quietly(argv, stream, tmp_path):
+    # `gasbench ... | head`: the reader of stdout (or stderr) is gone before the command writes
     import os
     from pathlib import Path
 
@@ -208,9 +211,18 @@ def test_a_reader_that_goes_away_ends_the_command_quietly(argv, tmp_path):
     os.close(read_end)
     try:
         extra = ["--out", str(tmp_path / "dry")] if argv[0] == "sweep" else []
-        env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # stdout buffered, as in a shell
-        p = subprocess.run([sys.executable, "-m", "gasbench", *argv, *extra], stdout=write_end,
-                           stderr=subprocess.PIPE, cwd=repo, env=env, timeout=120)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as in a shell
+        pipes = {"stdout": write_end, "stderr": subprocess.PIPE} if stream == "stdout" else \
+            {"stdout": subprocess.PIPE, "stderr": write_end}
+        p = subprocess.run([sys.executable, "-m", "gasbench", *argv, *extra], cwd=repo, env=env, timeout=120,
+                           **pipes)
     finally:
         os.close(write_end)
-    assert p.returncode == 141 and p.stderr == b""
+    other = p.stderr if stream == "stdout" else p.stdout
+    assert p.returncode == 141 and other == b""
+
+
+def test_a_closed_stdout_is_no_error():
+    # `gasbench scenarios >&-`: Python sets sys.stdout to None; nothing to print to, no crash
+    p = subprocess.run(["sh", "-c", f"'{sys.executable}' -m gasbench scenarios >&-"], capture_output=True)
+    assert p.returncode == 0 and p.stderr == b""
