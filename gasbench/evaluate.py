@@ -98,6 +98,8 @@ def _pipe_points(pipes: Sequence[Sequence[tuple[float, float]]], spacing: float)
     for run in pipes:
         run = np.asarray(run, dtype=float)
         for a, b in itertools.pairwise(run):
+            if not np.linalg.norm(b - a) > 0:
+                continue  # a repeated point: no piece of pipe
             n = max(1, math.ceil(np.linalg.norm(b - a) / spacing))
             t = (np.arange(n) + 0.5) / n
             pts.append(a + t[:, None] * (b - a))
@@ -109,22 +111,23 @@ EDGE_NUDGE_M = 1e-3  # [m] a leak on a cell edge is moved this far into a cell i
 
 def _off_edges(pts: np.ndarray, grid: OccupancyGrid, allowed: np.ndarray) -> np.ndarray:
     """``pts`` [m] with every point on a cell edge moved ``EDGE_NUDGE_M`` into a
-    neighbouring cell where ``allowed`` (first the side ``world_to_cell`` would give, then
-    the other), so that the cell a leak belongs to follows from its position.  A pipe
-    drawn on a wall face, the edge between a free and an occupied cell, keeps its points
-    on the free side.  Points with no allowed side are returned as they are."""
+    neighbouring cell where ``allowed``, so that the cell a leak belongs to follows from
+    its position.  The side ``world_to_cell`` gives is tried first, then the other; a
+    point on a cell corner tries the four cells round it in that order.  A pipe drawn on
+    a wall face, the edge between a free and an occupied cell, keeps its points on the
+    free side.  Points with no allowed side are returned as they are."""
     out = np.array(pts, dtype=float, copy=True)
-    s = grid.cell_size
-    for axis in (0, 1):
-        u = (out[:, axis] - grid.origin[axis]) / s
-        for i in np.flatnonzero(np.abs(u - np.round(u)) <= 1e-9):
-            for sign in (1.0, -1.0):
-                q = out[i].copy()
-                q[axis] += sign * EDGE_NUDGE_M
-                r, c = grid.world_to_cell(q[0], q[1])
-                if grid.contains(r, c) and allowed[r, c]:
-                    out[i] = q
-                    break
+    u = (out - np.asarray(grid.origin, dtype=float)) / grid.cell_size
+    on_edge = np.abs(u - np.round(u)) <= 1e-9  # (n, 2): on a vertical / horizontal cell edge
+    for i in np.flatnonzero(on_edge.any(axis=1)):
+        signs = [(sx, sy) for sx in ((1.0, -1.0) if on_edge[i, 0] else (0.0,))
+                 for sy in ((1.0, -1.0) if on_edge[i, 1] else (0.0,))]
+        for sx, sy in signs:
+            q = out[i] + EDGE_NUDGE_M * np.array([sx, sy])
+            r, c = grid.world_to_cell(q[0], q[1])
+            if grid.contains(r, c) and allowed[r, c]:
+                out[i] = q
+                break
     return out
 
 

@@ -171,6 +171,33 @@ def test_a_pipe_on_a_wall_face_keeps_its_leaks_on_the_free_side(tmp_path):
     assert on_top.sum() == 32 and np.isclose(pts[~on_top, 0], 9.0 - 1e-3).all()
 
 
+def test_points_on_cell_edges_move_into_an_allowed_cell():
+    from gasbench.evaluate import EDGE_NUDGE_M, _off_edges
+    from gasbench.grid import from_ascii
+
+    grid = from_ascii("..\n..", cell_size=1.0)  # cells (row, col) (0, 0) .. (1, 1), origin (0, 0)
+    e = EDGE_NUDGE_M
+    every = np.ones(grid.shape, dtype=bool)
+    only_00 = np.zeros(grid.shape, dtype=bool)
+    only_00[0, 0] = True
+    edge, corner, inside = [1.0, 0.5], [1.0, 1.0], [0.3, 0.6]
+    # first the side world_to_cell gives (east / north), then the other
+    assert np.allclose(_off_edges(np.array([edge, corner, inside]), grid, every),
+                       [[1.0 + e, 0.5], [1.0 + e, 1.0 + e], inside])
+    assert np.allclose(_off_edges(np.array([edge, corner]), grid, only_00), [[1.0 - e, 0.5], [1.0 - e, 1.0 - e]])
+    only_10 = np.zeros(grid.shape, dtype=bool)
+    only_10[1, 0] = True  # the corner's north-west cell
+    assert np.allclose(_off_edges(np.array([corner]), grid, only_10), [[1.0 - e, 1.0 + e]])
+    assert np.allclose(_off_edges(np.array([edge]), grid, np.zeros(grid.shape, bool)), [edge])  # nowhere to go
+
+
+def test_a_repeated_pipe_point_adds_no_leak_place(tmp_path):
+    (tmp_path / "pipes.yaml").write_text("pipes:\n  - [[8.0, 6.0], [9.0, 6.0], [9.0, 6.0], [9.0, 5.0]]\n")
+    s = rooms_scenario(**{"map.pipes": str(tmp_path / "pipes.yaml"), "gas.sources.pipes_only": True})
+    pts = placement_cells(s, s.load_grid())
+    assert len(pts) == 4 + 4 and np.hypot(pts[:, 0] - 9.0, pts[:, 1] - 6.0).min() > 0.1
+
+
 def test_score_definitions():
     conf = pd.DataFrame({"positive": [True, True, False, False], "first_positive_s": [5.0, 9.0, np.nan, np.nan]})
     covers = np.array([[True, False], [False, False], [True, False], [False, True]])

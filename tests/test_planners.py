@@ -463,6 +463,29 @@ def test_plan_tour_keeps_a_given_tour_where_it_is_cheaper():
     assert res.plan.mission_time_s <= res.cover.info["online_mission_time_s"] == 134.0
     with pytest.raises(GasbenchError, match="a given tour must visit"):
         plan_tour(random_D(4, 0), order=[1, 0, 2, 3])
+    # beyond Held-Karp the exact ILP starts from the given tour: given the optimum and no
+    # time to search, it still returns it
+    D = random_D(40, 3)
+    best = exact_tour(D, time_limit=120)
+    assert best.optimal and best.cost < plan_tour(D).cost - 1e-6
+    assert plan_tour(D, "exact", time_limit=0.05, order=list(best.order)).cost == pytest.approx(best.cost)
+
+
+def test_the_tour_stage_uses_only_an_own_order_that_visits_the_selection():
+    import dataclasses
+
+    from gasbench.pipeline import _own_order, load_problem
+    from gasbench.planners.zoo import select
+    from gasbench.scenario import load_scenario
+
+    cover = select(load_problem(load_scenario("random-12-s2")), "next-best-smell")
+    nodes = np.concatenate([[0], cover.selected])
+    own = cover.info["order"]
+    assert _own_order(cover, nodes) == [0, *(1 + cover.selected.tolist().index(c) for c in own)]
+    for other in ([*own, own[0]], own[1:], [*own[:-1], int(cover.selected.max()) + 1]):
+        odd = dataclasses.replace(cover, info={**cover.info, "order": other})
+        expected = [0, *(1 + cover.selected.tolist().index(c) for c in own)] if other == [*own, own[0]] else None
+        assert _own_order(odd, nodes) == expected  # a repeat is dropped; a missing or foreign one: no order
 
 
 def test_improve_tour_ends_at_a_local_optimum():

@@ -151,6 +151,8 @@ def test_bad_planner_input():
     for bad in (float("nan"), float("inf"), -1.0):
         with pytest.raises(GasbenchError, match="weights must be finite"):
             select(problem, "next-best-smell", weights={"travel": bad})
+    with pytest.raises(GasbenchError, match="of a finite sum"):  # each finite, their utilities not
+        select(problem, "next-best-smell", weights={"travel": 1e308, "gain": 1e308, "sensing": 1e308})
     with pytest.raises(GasbenchError, match="weights must be numbers"):
         select(problem, "next-best-smell", weights={"gain": "lots"})
     with pytest.raises(GasbenchError, match="spacing must be finite"):

@@ -103,7 +103,9 @@ def next_best_smell(problem: Problem, **opts: Any) -> Cover:
     For the candidates that still add coverage, each criterion is mapped to a utility in
     [0, 1] over the current candidates (linear between the worst and the best value):
     travel time from the current pose [s] (less is better), information gain = number of
-    newly seen free cells (more is better) and sensing time [s] (less is better).  The
+    newly seen free cells (more is better) and sensing time [s] (less is better; where
+    every configuration takes the same time, as in the shipped scenarios, this criterion
+    is the same for all and its weight changes nothing).  The
     global utility is their weighted sum — the Choquet integral of Polvara et al. with an
     additive measure — and the best candidate is visited (ties: the lowest index).
 
@@ -120,8 +122,9 @@ def next_best_smell(problem: Problem, **opts: Any) -> Cover:
         w.update({k: float(v) for k, v in given.items()})
     except (TypeError, ValueError):
         raise GasbenchError(f"next-best-smell: weights must be numbers, got {given!r}") from None
-    if not all(math.isfinite(v) and v >= 0 for v in w.values()) or sum(w.values()) <= 0:
-        raise GasbenchError(f"next-best-smell: weights must be finite, >= 0 and not all zero, got {w}")
+    if not all(math.isfinite(v) and v >= 0 for v in w.values()) or not 0 < sum(w.values()) < math.inf:
+        raise GasbenchError(f"next-best-smell: weights must be finite, >= 0, not all zero and of a finite sum, "
+                            f"got {w}")
     cost = np.asarray(problem.cost, dtype=float)
 
     def choose(env: InspectionEnv, info: dict[str, Any]) -> int | None:

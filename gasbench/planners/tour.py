@@ -268,11 +268,15 @@ def _ilp_tour(D: np.ndarray, time_limit: float, start: list[int]) -> tuple[list[
             h.addRow(-inf, len(cyc) - 1.0, len(members), np.array(members, np.int32), np.ones(len(members)))
 
 
+#: Configurations up to which the exact tour is Held-Karp's dynamic programme; beyond, the ILP.
+HELD_KARP_MAX = 13
+
+
 def exact_tour(D: np.ndarray, time_limit: float = 60.0, start: list[int] | None = None) -> Tour:
     """Optimal tour: Held-Karp for <= 13 configurations, else ILP with subtour cuts."""
     t0 = time.perf_counter()
     n = D.shape[0]
-    if n - 1 <= 13:
+    if n - 1 <= HELD_KARP_MAX:
         order, cost = _held_karp(D)
         return Tour(tuple(order), cost, TourMethod.EXACT, True, cost, time.perf_counter() - t0)
     start = start or improve_tour(D, repetitive_nearest_neighbour(D))
@@ -319,8 +323,9 @@ def plan_tour(D: np.ndarray, method: str | TourMethod = TourMethod.IMPROVED, tim
                 best = other
         return best
 
-    if key == TourMethod.EXACT:
-        return exact_tour(D, time_limit, start=best_improved() if given is not None else None)
+    if key == TourMethod.EXACT:  # Held-Karp (up to 13 configurations) needs no start
+        warm = given is not None and D.shape[0] - 1 > HELD_KARP_MAX
+        return exact_tour(D, time_limit, start=best_improved() if warm else None)
     tour = repetitive_nearest_neighbour(D) if key == TourMethod.RNN else best_improved()
     cost = tour_cost(D, tour)
     optimal = D.shape[0] <= 2  # with one configuration there is only one tour
