@@ -232,14 +232,23 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     t = table[table["status"] != "error"]
     names = t["planner"].tolist()
     x = np.arange(len(names))
-    colors = ["#3b7dd8" if n in ("conv-spp", "exact") else "#8c8c8c" for n in names]
+    from gasbench.plots import FALSE_NEGATIVE, _plain_log_axis
+    from gasbench.report import PLANNER_STYLE
+
+    # the offline planners in their Fig. 7 colours, the zoo's others grey
+    colors = [PLANNER_STYLE[n][1] if n in PLANNER_STYLE else "#8c8c8c" for n in names]
+
+    def labels(ax: Any, xs: Any, values: Any, fmt: str, lift: float = 1.0) -> None:
+        for xi, vi in zip(xs, values, strict=True):
+            if np.isfinite(vi):
+                ax.annotate(format(vi, fmt), (xi, vi), xytext=(0, lift), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=7)
 
     def bars(ax: Any, values: Any, label: str, fmt: str) -> None:
         v = np.asarray(values, dtype=float)
         ax.bar(x, v, color=colors)
-        for xi, vi in zip(x, v, strict=True):
-            if np.isfinite(vi):
-                ax.annotate(format(vi, fmt), (xi, vi), ha="center", va="bottom", fontsize=7)
+        labels(ax, x, v, fmt)
+        ax.margins(y=0.15)  # room for the labels above the tallest bar
         ax.set_title(label, fontsize=9)
         ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
 
@@ -247,17 +256,27 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     bars(axes[1], t["mission_time_s"] / 60.0, "mission time [min]", ".1f")
     online = np.asarray(t["online_mission_time_s"], dtype=float) / 60.0
     if np.isfinite(online).any():
-        axes[1].scatter(x, online, marker="_", s=200, color="k", zorder=3, label="own online order")
+        axes[1].scatter(x + 0.3, online, marker="<", s=25, color="k", zorder=3, label="in its own online order")
         axes[1].legend(fontsize=7, loc="upper left")
-    bars(axes[2], t["planning_time_s"], "planning time [s]", ".2g")
+    # planning times span decades: markers on a log axis (bars there would start anywhere)
+    plan_s = np.asarray(t["planning_time_s"], dtype=float)
+    axes[2].scatter(x, plan_s, color=colors, s=40, zorder=3)
+    labels(axes[2], x, plan_s, ".2g", lift=5.0)  # clear of the marker
     axes[2].set_yscale("log")
+    _plain_log_axis(axes[2].yaxis)
+    axes[2].margins(y=0.2)
+    axes[2].set_title("planning time [s]", fontsize=9)
+    axes[2].set_xticks(x, names, rotation=35, ha="right", fontsize=8)
     bars(axes[3], 100 * t["detection_rate"].astype(float), "detection rate [%]", ".0f")
     axes[3].set_ylim(0, 110)
     w = 0.38
     fp = np.asarray(t["false_positives"], dtype=float)
     fn = np.asarray(t["false_negatives"], dtype=float)
     axes[4].bar(x - w / 2, fp, w, color="#ff7f0e", label="false positives")
-    axes[4].bar(x + w / 2, fn, w, color="#9467bd", label="false negatives")
+    axes[4].bar(x + w / 2, fn, w, color=FALSE_NEGATIVE, label="false negatives")
+    labels(axes[4], x - w / 2, fp, ".0f")
+    labels(axes[4], x + w / 2, fn, ".0f")  # a 0 shows as a number, not as a missing bar
+    axes[4].margins(y=0.15)
     axes[4].set_title("false positives / negatives (total)", fontsize=9)
     axes[4].set_xticks(x, names, rotation=35, ha="right", fontsize=8)
     axes[4].legend(fontsize=7)
@@ -343,7 +362,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         "started": stamp,
     }, indent=1, default=str))
     fig = plot_comparison(result.table, title=f"{scenario.name}: {len(seeds)} trials per planner")
-    fig.savefig(out / "comparison.png", dpi=100)
+    fig.savefig(out / "comparison.png", dpi=150)
     plt.close(fig)
     _out(f"Comparison ({scenario.name}, {len(seeds)} trials, seeds {seeds[0]}..{seeds[-1]})")
     _out(md)

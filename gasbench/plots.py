@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING, Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection, PatchCollection
-from matplotlib.colors import ListedColormap, LogNorm
+from matplotlib.colors import ListedColormap, LogNorm, to_rgba
 from matplotlib.figure import Figure
-from matplotlib.patches import Wedge
+from matplotlib.patches import Patch, Wedge
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 if TYPE_CHECKING:  # annotations only: no import cycle, and pandas / the simulator stay unloaded
@@ -34,6 +34,9 @@ FREE = "#ffffff"
 SECTOR = "#3b7dd8"
 TOUR = "#e07b00"
 SOURCE = "#d62728"
+START = "#ffd000"
+SEEN = "#d9e7fb"
+FALSE_NEGATIVE = "#6a3d9a"
 #: Methane [ppm] above ambient below which the trial figures leave a cell blank.
 GAS_FLOOR_PPM = 5.0
 
@@ -58,7 +61,7 @@ def plot_grid(grid: OccupancyGrid, ax: plt.Axes | None = None, seen: np.ndarray 
     img[grid.occupied] = 2
     if seen is not None:
         img[seen & grid.free] = 3
-    cmap = ListedColormap([FREE, UNKNOWN, OCCUPIED, "#d9e7fb"])
+    cmap = ListedColormap([FREE, UNKNOWN, OCCUPIED, SEEN])
     ax.imshow(img, origin="lower", extent=grid.extent, cmap=cmap, vmin=0, vmax=3, interpolation="nearest")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -99,9 +102,11 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands
     rc = np.asarray(pts, dtype=float)
     x, y = grid.cell_to_world(rc[:, 0], rc[:, 1])
     ax.plot(x, y, color=TOUR, linewidth=1.4, alpha=0.9, zorder=3)
-    ax.plot([plan.start["x"]], [plan.start["y"]], marker="s", color="k", markersize=6, zorder=5)
+    ax.plot([plan.start["x"]], [plan.start["y"]], marker="*", color=START, mec="k", markersize=13, zorder=7)
+    x0, x1, y0, y1 = grid.extent
+    arrow = min(1.6, 0.08 * max(x1 - x0, y1 - y0))  # [m]: long enough to show past the number
     for i, s in enumerate(plan.steps, start=1):
-        ax.annotate("", xy=(s.x + 0.6 * math.cos(s.yaw), s.y + 0.6 * math.sin(s.yaw)), xytext=(s.x, s.y),
+        ax.annotate("", xy=(s.x + arrow * math.cos(s.yaw), s.y + arrow * math.sin(s.yaw)), xytext=(s.x, s.y),
                     arrowprops={"arrowstyle": "-|>", "color": SECTOR, "lw": 1.2}, zorder=4)
         if numbers:
             ax.text(s.x, s.y, str(i), fontsize=7, ha="center", va="center", zorder=6,
@@ -110,30 +115,44 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands
     ax.set_ylim(grid.extent[2], grid.extent[3])
     ax.set_title(title or (f"{plan.scenario}: {len(plan.steps)} configurations ({plan.planner}), "
                            f"mission {plan.mission_time_s / 60:.1f} min"))
+    handles = [plt.Line2D([], [], color=TOUR, lw=1.4, label="tour"),
+               plt.Line2D([], [], color=SECTOR, lw=1.2, marker=">", label="configuration (visit order, heading)"),
+               Patch(fc="none", ec=SECTOR, alpha=0.6, label=f"sector (r = {radius:g} m)"),
+               plt.Line2D([], [], marker="*", color=START, mec="k", ls="", markersize=11, label="start")]
+    if seen is not None:
+        handles.append(Patch(fc=SEEN, ec="none", label="cells seen"))
+    ax.figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     return ax.figure
 
 
 def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | None = None,
                    sources: np.ndarray | None = None, vmax: float | None = None,
-                   title: str | None = None) -> plt.Figure:
-    """Top view of an execution: every beam coloured by its reading [ppm·m], sources red.
+                   title: str | None = None, threshold: float | None = None) -> plt.Figure:
+    """Top view of an execution: every beam coloured by its reading [ppm·m] (the highest
+    drawn last, on top), sources red.
 
     Args:
         sources: optional ``(n, 2+)`` source positions ``x, y`` [m].
         vmax: top of the colour scale [ppm·m]; default the 99.5th percentile of the
             readings (at least 1 ppm·m).
+        threshold: optional detection threshold [ppm·m], marked on the colour bar.
     """
     if ax is None:
         _, ax = new_axes(grid)
     plot_grid(grid, ax)
     beams = execution.beams
-    segs = np.stack([beams["origin"][:, :2], beams["end"][:, :2]], axis=1)
-    reading = beams["reading"]
+    order = np.argsort(beams["reading"], kind="stable")
+    segs = np.stack([beams["origin"][order, :2], beams["end"][order, :2]], axis=1)
+    reading = beams["reading"][order]
     vmax = vmax or (max(float(np.percentile(reading, 99.5)), 1.0) if reading.size else 1.0)
     lc = LineCollection(segs, array=reading, cmap="viridis", linewidths=0.5, alpha=0.7)
     lc.set_clim(0, vmax)
     ax.add_collection(lc)
-    ax.figure.colorbar(lc, ax=ax, label="TDLAS reading [ppm·m]", shrink=0.8)
+    cb = ax.figure.colorbar(lc, ax=ax, label="TDLAS reading [ppm·m]", location="bottom", shrink=0.5, aspect=40)
+    if threshold is not None and threshold <= vmax:
+        cb.ax.axvline(threshold, color=SOURCE, lw=1.5)
+        cb.ax.text(threshold, 1.15, f"threshold {threshold:g}", color=SOURCE, fontsize=8, ha="center",
+                   va="bottom", transform=cb.ax.get_xaxis_transform())
     if sources is not None and len(sources):
         ax.scatter(sources[:, 0], sources[:, 1], s=60, color=SOURCE, edgecolor="k", zorder=6, label="sources")
         ax.legend(loc="upper right", fontsize=8)
@@ -182,7 +201,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         half = (0.5 * length * math.cos(direction), 0.5 * length * math.sin(direction))
         ax.annotate("", xy=(cx + half[0], cy + half[1]), xytext=(cx - half[0], cy - half[1]),
                     arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5), zorder=7, annotation_clip=False)
-        ax.text(cx + 0.6 * length, cy, f"wind {speed:.2f} m/s", fontsize=8, va="center", zorder=7)
+        ax.text(cx, cy + 0.6 * length, f"wind {speed:.2f} m/s", fontsize=8, ha="center", va="bottom", zorder=7)
     radius = plan.sensing["radius_m"]
     steps = list(plan.steps)
     kinds = [
@@ -196,20 +215,21 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         sel = [s for s, m in zip(steps, mask, strict=True) if m]
         if not sel:
             continue
-        pc = PatchCollection(_sector_patches(sel, radius), facecolor=color, edgecolor=color, alpha=alpha,
-                             linewidth=0.8, label=label)
+        pc = PatchCollection(_sector_patches(sel, radius), facecolor=to_rgba(color, 0.6 * alpha),
+                             edgecolor=to_rgba(color, min(1.0, 3 * alpha)), linewidth=1.0, label=label)
         ax.add_collection(pc)
         handles.append(plt.Rectangle((0, 0), 1, 1, color=color, alpha=min(1.0, alpha + 0.3), label=label))
     fn = configurations["false_negative"].to_numpy()
     sel = [s for s, m in zip(steps, fn, strict=True) if m]
     if sel:
-        ax.add_collection(PatchCollection(_sector_patches(sel, radius), facecolor="none", edgecolor="#6a3d9a",
+        ax.add_collection(PatchCollection(_sector_patches(sel, radius), facecolor="none", edgecolor=FALSE_NEGATIVE,
                                           linewidth=1.6, linestyle="--"))
-        handles.append(plt.Rectangle((0, 0), 1, 1, fc="none", ec="#6a3d9a", ls="--", label="false negative"))
+        handles.append(plt.Rectangle((0, 0), 1, 1, fc="none", ec=FALSE_NEGATIVE, ls="--", label="false negative"))
     if len(sources):
         ax.scatter(sources[:, 0], sources[:, 1], s=70, color=SOURCE, edgecolor="k", zorder=6)
         handles.append(plt.Line2D([], [], marker="o", color=SOURCE, mec="k", ls="", label="gas source"))
-    ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
+    ax.figure.legend(handles=handles, loc="outside lower center", ncols=max(1, len(handles)), fontsize=8,
+                     frameon=False)
     ax.set_xlim(grid.extent[0], grid.extent[1])
     ax.set_ylim(grid.extent[2], grid.extent[3])
     if title:
@@ -243,8 +263,8 @@ def _reading_histogram(ax: plt.Axes, configurations: pd.DataFrame, threshold: fl
     bins = np.logspace(np.log10(lo), np.log10(hi), 40)
     bins[0], bins[-1] = lo, hi  # exact ends: the round trip through log10 can drop r.min()/r.max()
     r = np.clip(r, lo, hi)  # readings under 1 ppm·m go into the first bin
-    ax.hist(r[~cov], bins=bins, color="#9e9e9e", alpha=0.8, label="covers no source")
-    ax.hist(r[cov], bins=bins, color="#d62728", alpha=0.6, label="covers a source")
+    ax.hist([r[~cov], r[cov]], bins=bins, stacked=True, color=["#9e9e9e", "#d62728"],
+            label=["covers no source", "covers a source"])
     ax.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:g} ppm·m")
     ax.set_xscale("log")
     _plain_log_axis(ax.xaxis)
@@ -272,17 +292,23 @@ def plot_summary(trials: pd.DataFrame, configurations: pd.DataFrame, threshold: 
     ok = trials[trials["status"] == "ok"]
     number = np.flatnonzero((trials["status"] == "ok").to_numpy()) + 1  # as in Table I
     x = np.arange(len(ok))
-    w = 0.2
-    for k, (key, color, label) in enumerate([("sources", "#7f7f7f", "sources"), ("detected", "#2ca02c", "detected"),
-                                             ("false_positives", "#ff7f0e", "false positives"),
-                                             ("false_negatives", "#6a3d9a", "false negatives")]):
-        a.bar(x + (k - 1.5) * w, ok[key].to_numpy(dtype=float), w, color=color, label=label)
+    bars = [("detected", "#2ca02c", "detected"), ("false_positives", "#ff7f0e", "false positives"),
+            ("false_negatives", FALSE_NEGATIVE, "false negatives")]
+    w = 0.27
+    for k, (key, color, label) in enumerate(bars):
+        a.bar(x + (k - 1) * w, ok[key].to_numpy(dtype=float), w, color=color, label=label)
+    # sources as a tick over each trial's group: a bar of its own would hide behind "detected"
+    a.scatter(x, ok["sources"].to_numpy(dtype=float), marker="_", s=max(40.0, 4000.0 / max(len(ok), 1)),
+              color="k", zorder=3, label="sources")
+    top = max([1.0, *(float(ok[key].max()) for key, _, _ in bars if len(ok)),
+               float(ok["sources"].max()) if len(ok) else 0.0])
+    a.set_ylim(0, 1.3 * top)
     every = max(1, int(np.ceil(len(ok) / 20)))  # at most ~20 labels
     a.set_xticks(x[::every], [str(n) for n in number[::every]])
     a.set_xlabel("trial")
     a.set_ylabel("count")
-    a.legend(fontsize=8, ncols=2)
-    a.set_title("Table I per trial")
+    a.legend(fontsize=8, ncols=4, loc="upper center")
+    a.set_title("per trial: sources, detections, FP, FN (Table I)")
     if len(configurations):
         _reading_histogram(b, configurations, threshold)
     if panels == 3:
@@ -296,7 +322,7 @@ def plot_summary(trials: pd.DataFrame, configurations: pd.DataFrame, threshold: 
         margin = np.maximum(margin, floor)
         c.scatter(rate[hit], margin[hit], s=18, color="#2ca02c", label=f"detected ({hit.sum()})")
         c.scatter(rate[~hit], margin[~hit], s=30, color="#d62728", marker="x", label=f"missed ({(~hit).sum()})")
-        c.axhline(1.0, color="k", ls="--", lw=1, label="sensor limit (margin 1)")
+        c.axhline(1.0, color="k", ls="--", lw=1, label="own gas alone reaches the threshold (margin 1)")
         c.set_yscale("log")
         _plain_log_axis(c.yaxis)
         c.set_xlabel("leak rate [g/s]")

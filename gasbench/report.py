@@ -328,7 +328,7 @@ def _detection_axes(df: pd.DataFrame, key: str, axes: Sequence[Axes]) -> None:
         if limit:  # the share of leaks the sensor could detect on their own gas
             ceiling = 1.0 - g["below_limit"] / g["sources"].replace(0, np.nan)
             axes[0].plot(xs, ceiling.to_numpy(dtype=float), lw=8, alpha=0.25, color=color, zorder=1,
-                         solid_capstyle="round", label=f"{label}: share of leaks above the sensor's limit")
+                         solid_capstyle="round", label=f"{label}: share of leaks detectable on their own gas")
     if not numeric:
         for ax in axes:
             ax.set_xticks(np.arange(len(values)), [str(v) for v in values], rotation=20, fontsize=8)
@@ -357,7 +357,8 @@ def plot_detection(df: pd.DataFrame, key: str) -> Figure:
     per_point = used.groupby(by)["trials_ok"].sum() if "trials_ok" in used else pd.Series(dtype=int)
     n = f"{int(per_point.min())}" if len(per_point) and per_point.min() == per_point.max() else \
         (f"{int(per_point.min())}–{int(per_point.max())}" if len(per_point) else "0")
-    fig.suptitle(f"{_short(key)}: {n} trial(s) per point"
+    names = ", ".join(str(v) for v in dict.fromkeys(used["scenario"])) if "scenario" in used and len(used) else ""
+    fig.suptitle((f"{names}: " if names else "") + f"detection against {_short(key)}, {n} trial(s) per point"
                  + (f", {trials_failed} trial(s) failed" if trials_failed else "")
                  + (f", {failed} task(s) failed" if failed else ""), fontsize=11)
     return fig

@@ -765,12 +765,12 @@ def test_run_sweep_report_draws_detection_figures(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "detection_rate" in text and "## random-8, greedy" in text
     assert (tmp_path / "detection_sensor_threshold_ppm_m.png").stat().st_size > 0
-    # the detection-rate panel also draws the share of leaks above the sensor's limit
+    # the detection-rate panel also draws the share of leaks above the sensor's limit (detectable on their own gas)
     from gasbench.report import plot_detection
 
     results = pd.read_csv(tmp_path / "results.csv")
     fig = plot_detection(results, "sensor.threshold_ppm_m")
-    shares = [line for line in fig.axes[0].lines if "sensor's limit" in str(line.get_label())]
+    shares = [line for line in fig.axes[0].lines if "detectable on their own gas" in str(line.get_label())]
     assert len(shares) == 1
     assert shares[0].get_ydata().tolist() == [1 - by_thr[500] / 2, 1 - by_thr[2000] / 2]
     assert not (tmp_path / "detection_gas_wind_speed_m_s.png").exists()   # one value: nothing to plot
@@ -1029,7 +1029,7 @@ def test_report_figures_keep_scenarios_apart(tmp_path):
 
     fig = plot_detection(pd.read_csv(rep / "results.csv"), "gas.wind.speed_m_s")
     drawn = {line.get_label(): line.get_ydata().tolist() for line in fig.axes[0].lines
-             if "limit" not in str(line.get_label())}
+             if "own gas" not in str(line.get_label())}
     expected = {f"greedy, {sc}": sub.sort_values("gas.wind.speed_m_s")["detection_rate"].tolist()
                 for sc, sub in summary.groupby("scenario")}
     assert drawn == expected
