@@ -557,18 +557,29 @@ def build_parser() -> argparse.ArgumentParser:
 _EXTRA_PARSERS: list[Callable[[argparse._SubParsersAction], None]] = []
 
 
-def _drop_output() -> None:
-    """Point stdout's and stderr's file descriptors at the null device, so that the
-    interpreter's last flush of what is still buffered in either cannot fail again."""
-    for stream in (sys.stdout, sys.stderr):
+def _reader_gone(stream: object) -> bool:
+    """Whether ``stream`` is a pipe whose reader has gone (poll reports an error on it)."""
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(stream.fileno(), select.POLLOUT)  # type: ignore[attr-defined]
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        return False  # closed, or no real file (e.g. replaced by a test)
+
+
+def _drop(stream: object) -> None:
+    """Point ``stream``'s file descriptor at the null device, so that the interpreter's last
+    flush of what is still buffered there cannot fail again."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
         try:
-            null = os.open(os.devnull, os.O_WRONLY)
-            try:
-                os.dup2(null, stream.fileno())
-            finally:
-                os.close(null)
-        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
-            pass  # closed, or no real file (e.g. replaced by a test): nothing is flushed there
+            os.dup2(null, stream.fileno())  # type: ignore[attr-defined]
+        finally:
+            os.close(null)
+    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+        pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -578,9 +589,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _main(argv)
     except BrokenPipeError:
         # the reader of stdout or stderr went away (`gasbench sweep ... --dry-run | head`):
-        # stop quietly, as a Unix filter does.  (A broken pipe elsewhere would surface as
-        # the command's own error: Dask and the worker pools wrap theirs.)
-        _drop_output()
+        # stop quietly, as a Unix filter does.  Only those two streams are silenced; a
+        # broken pipe anywhere else is a real error and goes on up.
+        gone = [s for s in (sys.stdout, sys.stderr) if s is not None and _reader_gone(s)]
+        if not gone:
+            raise
+        for stream in gone:
+            _drop(stream)
         return 141  # 128 + SIGPIPE
 
 
@@ -603,6 +618,7 @@ def _main(argv: Sequence[str] | None) -> int:
     args.argv = argv
     if not args.command:
         parser.print_help()
+        _flush()
         return 2
     import warnings
 

@@ -260,8 +260,9 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
         axes[1].legend(fontsize=7, loc="upper left")
     # planning times span decades: markers on a log axis (bars there would start anywhere)
     plan_s = np.asarray(t["planning_time_s"], dtype=float)
-    axes[2].scatter(x, plan_s, color=colors, s=40, zorder=3)
-    labels(axes[2], x, plan_s, ".2g", lift=5.0)  # clear of the marker
+    shown = np.where(np.isfinite(plan_s), np.maximum(plan_s, 1e-3), np.nan)  # a 0 s plan sits on the floor
+    axes[2].scatter(x, shown, color=colors, s=40, zorder=3)
+    labels(axes[2], x, shown, ".2g", lift=5.0)  # clear of the marker
     axes[2].set_yscale("log")
     _plain_log_axis(axes[2].yaxis)
     axes[2].margins(y=0.2)

@@ -69,6 +69,17 @@ def plot_grid(grid: OccupancyGrid, ax: plt.Axes | None = None, seen: np.ndarray 
     return ax.figure
 
 
+def _legend(ax: plt.Axes, handles: list[Any], below: bool) -> None:
+    """Under the figure (one row; the figure is the function's own, with constrained
+    layout) or, in a caller's figure, inside the axes."""
+    if not handles:
+        return
+    if below:
+        ax.figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+    else:
+        ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
+
+
 def _sector_patches(steps: Sequence[Any], radius: float) -> list[Wedge]:
     out = []
     for s in steps:
@@ -80,7 +91,11 @@ def _sector_patches(steps: Sequence[Any], radius: float) -> list[Wedge]:
 
 def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands: Candidates | None = None,
               numbers: bool = True, title: str | None = None) -> plt.Figure:
-    """Map, every selected sector and the cells it sees, the tour and the visit order (Fig. 9)."""
+    """Map, every selected sector and the cells it sees, the tour and the visit order (Fig. 9).
+
+    The legend goes under the map when the function makes the figure, and into the
+    axes when ``ax`` is given (a caller's figure may hold other panels)."""
+    made = ax is None
     if ax is None:
         _, ax = new_axes(grid)
     seen = None
@@ -121,7 +136,7 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands
                plt.Line2D([], [], marker="*", color=START, mec="k", ls="", markersize=11, label="start")]
     if seen is not None:
         handles.append(Patch(fc=SEEN, ec="none", label="cells seen"))
-    ax.figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
+    _legend(ax, handles, below=made)
     return ax.figure
 
 
@@ -144,12 +159,15 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
     order = np.argsort(beams["reading"], kind="stable")
     segs = np.stack([beams["origin"][order, :2], beams["end"][order, :2]], axis=1)
     reading = beams["reading"][order]
-    vmax = vmax or (max(float(np.percentile(reading, 99.5)), 1.0) if reading.size else 1.0)
+    if not vmax:
+        vmax = max(float(np.nanpercentile(reading, 99.5)), 1.0) if np.isfinite(reading).any() else 1.0
+        if threshold is not None:
+            vmax = max(vmax, 1.05 * threshold)  # the scale always reaches the threshold
     lc = LineCollection(segs, array=reading, cmap="viridis", linewidths=0.5, alpha=0.7)
     lc.set_clim(0, vmax)
     ax.add_collection(lc)
     cb = ax.figure.colorbar(lc, ax=ax, label="TDLAS reading [ppm·m]", location="bottom", shrink=0.5, aspect=40)
-    if threshold is not None and threshold <= vmax:
+    if threshold is not None and threshold <= vmax:  # a vmax given below it leaves the mark out
         cb.ax.axvline(threshold, color=SOURCE, lw=1.5)
         cb.ax.text(threshold, 1.15, f"threshold {threshold:g}", color=SOURCE, fontsize=8, ha="center",
                    va="bottom", transform=cb.ax.get_xaxis_transform())
@@ -178,7 +196,11 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
             ``GAS_FLOOR_PPM`` up, with a colour bar.
         wind: optional ``(direction [rad] the air moves towards, speed [m/s])``, drawn as
             an arrow in the lower left corner.
+
+    The legend goes under the map when the function makes the figure, and into the
+    axes when ``ax`` is given.
     """
+    made = ax is None
     if ax is None:
         _, ax = new_axes(grid)
     plot_grid(grid, ax)
@@ -228,8 +250,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
     if len(sources):
         ax.scatter(sources[:, 0], sources[:, 1], s=70, color=SOURCE, edgecolor="k", zorder=6)
         handles.append(plt.Line2D([], [], marker="o", color=SOURCE, mec="k", ls="", label="gas source"))
-    ax.figure.legend(handles=handles, loc="outside lower center", ncols=max(1, len(handles)), fontsize=8,
-                     frameon=False)
+    _legend(ax, handles, below=made)
     ax.set_xlim(grid.extent[0], grid.extent[1])
     ax.set_ylim(grid.extent[2], grid.extent[3])
     if title:

@@ -197,7 +197,7 @@ def test_running_out_of_memory_is_one_line_naming_what_to_shrink(monkeypatch, ca
     assert err.count("\n") == 1 and f"out of memory ({shown})" in err and "smaller map" in err
 
 
-@pytest.mark.parametrize("argv, stream", [(["scenarios"], "stdout"), (["--help"], "stdout"),
+@pytest.mark.parametrize("argv, stream", [(["scenarios"], "stdout"), (["--help"], "stdout"), ([], "stdout"),
                                           (["run", "--help"], "stdout"),
                                           (["sweep", "experiments/sensitivity.yaml", "--dry-run"], "stdout"),
                                           (["run", "no-such-scenario"], "stderr")])
@@ -210,7 +210,7 @@ def test_a_reader_that_goes_away_ends_the_command_quietly(argv, stream, tmp_path
     read_end, write_end = os.pipe()
     os.close(read_end)
     try:
-        extra = ["--out", str(tmp_path / "dry")] if argv[0] == "sweep" else []
+        extra = ["--out", str(tmp_path / "dry")] if argv[:1] == ["sweep"] else []
         env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as in a shell
         pipes = {"stdout": write_end, "stderr": subprocess.PIPE} if stream == "stdout" else \
             {"stdout": subprocess.PIPE, "stderr": write_end}
@@ -226,3 +226,15 @@ def test_a_closed_stdout_is_no_error():
     # `gasbench scenarios >&-`: Python sets sys.stdout to None; nothing to print to, no crash
     p = subprocess.run(["sh", "-c", f"'{sys.executable}' -m gasbench scenarios >&-"], capture_output=True)
     assert p.returncode == 0 and p.stderr == b""
+
+
+def test_a_broken_pipe_elsewhere_is_not_taken_for_a_gone_reader(monkeypatch):
+    # e.g. a socket: stdout and stderr are fine, so the error goes on up
+    import gasbench.cli as cli
+
+    def broken(args):
+        raise BrokenPipeError("socket to the scheduler")
+
+    monkeypatch.setitem(cli._COMMANDS, "scenarios", broken)
+    with pytest.raises(BrokenPipeError, match="socket"):
+        main(["scenarios"])

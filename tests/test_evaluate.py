@@ -588,3 +588,31 @@ def test_plot_functions_annotate_every_parameter_and_give_units():
     assert typing.get_type_hints(plots.plot_plan, globalns=names)["cands"] == Candidates | None
     assert "threshold: the sensor's detection threshold [ppm·m]" in " ".join(plots.plot_summary.__doc__.split())
     assert "vmax: top of the colour scale [ppm·m]" in " ".join(plots.plot_execution.__doc__.split())
+
+
+def test_figure_legends_sit_where_they_leave_the_map_readable(rooms):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from gasbench.plots import plot_execution, plot_plan, plot_trial
+
+    s, res = rooms
+    grid, plan = res.problem.grid, res.plan
+    with world_of(s, grid) as world:
+        t = run_trial(s, plan, res.problem.cands, world, seed=0)
+    src = np.array([[q.x, q.y] for q in t.setup.sources])
+    # the function's own figure: one legend, under the map
+    for fig in (plot_plan(grid, plan), plot_trial(grid, plan, t.configurations, src)):
+        assert len(fig.legends) == 1 and fig.axes[0].get_legend() is None
+    # panels of a caller's figure: a legend in each, none stacked on the figure
+    fig = Figure(layout="constrained")
+    left, right = fig.subplots(1, 2)
+    plot_plan(grid, plan, ax=left)
+    plot_trial(grid, plan, t.configurations, src, ax=right)
+    assert not fig.legends and left.get_legend() is not None and right.get_legend() is not None
+    # the readings' colour scale always reaches the threshold it marks
+    fig = plot_execution(grid, t.execution, threshold=1e6)
+    (cbar,) = [a for a in fig.axes[1:]]
+    assert cbar.get_xlim()[1] >= 1e6 and any(line.get_xdata()[0] == 1e6 for line in cbar.lines)
