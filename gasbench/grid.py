@@ -257,6 +257,8 @@ def _read_image(path: Path, with_alpha: bool = False) -> tuple[np.ndarray, float
     arr = arr.astype(float)
     alpha = None
     if arr.ndim == 3:
+        if arr.shape[2] == 2 and with_alpha:  # grey + alpha: map_server sees R = G = B = grey
+            arr = arr[..., [0, 0, 0, 1]]
         if arr.shape[2] in (2, 4):
             alpha = arr[..., -1] / scale
             if not with_alpha:
@@ -342,8 +344,8 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     if mode == "raw":
         value = np.rint(pixels * (255.0 / full))
         unknown = value > 100  # 255 (-1) and anything that is no percentage, as nav2
-        occupied = (value > 100 * occ_th) & ~unknown
-        free = (value < 100 * free_th) & ~unknown
+        occupied = (value / 100 > occ_th) & ~unknown  # strict, as map_server (100 * 0.29 is 28.999...)
+        free = (value / 100 < free_th) & ~unknown
     else:
         # map_server: occ = (255 - v) / 255, or v / 255 when negated
         occ = pixels / full if negate else (full - pixels) / full

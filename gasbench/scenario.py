@@ -237,13 +237,22 @@ class Scenario:
 
         m = self.map
         where = f"{m.ros}" if m.ros is not None else f"{self.path or self.name}: map"
-        if m.ros is not None:
-            grid = load_ros_map(self.resolve(m.ros), cell_size=m.cell_size_m)
-        elif m.ascii is not None:
-            grid = from_ascii(m.ascii, cell_size=m.cell_size_m)
-        else:
-            r = m.random
-            grid = random_map(r.n, r.obstacle_fraction, r.seed, m.cell_size_m, r.connected)
+        source = "ros" if m.ros is not None else "ascii" if m.ascii is not None else "random"
+        try:
+            if m.ros is not None:
+                grid = load_ros_map(self.resolve(m.ros), cell_size=m.cell_size_m)
+            elif m.ascii is not None:
+                grid = from_ascii(m.ascii, cell_size=m.cell_size_m)
+            else:
+                r = m.random
+                grid = random_map(r.n, r.obstacle_fraction, r.seed, m.cell_size_m, r.connected)
+        except GasbenchError as exc:  # name the file and the key the map came from
+            if source == "ros":
+                ros = str(self.resolve(m.ros))
+                if str(exc).startswith(ros):  # the map file's own message names it
+                    raise
+                raise GasbenchError(f"{ros}: map.cell_size_m = {m.cell_size_m}: {exc}") from None
+            raise GasbenchError(f"{self.path or self.name}: map.{source}: {exc}") from None
         if grid.n_free == 0:
             raise GasbenchError(f"{where}: the map has no free cell at {m.cell_size_m} m cells")
         return self._reachable_part(grid, where)
@@ -659,7 +668,8 @@ def scenario_from_dict(data: dict, where: str = "scenario", path: str = "") -> S
 
 
 def set_dotted(data: dict, dotted: str, value: Any, where: str = "override") -> dict:
-    """A copy of ``data`` with the value at ``a.b.c`` replaced (mappings created)."""
+    """A copy of ``data`` with the value at ``a.b.c`` replaced (mappings created); a
+    mapping given for a section merges into it, keeping the keys it does not name."""
     out = copy.deepcopy(data)
     node = out
     parts = dotted.split(".")
@@ -670,7 +680,11 @@ def set_dotted(data: dict, dotted: str, value: Any, where: str = "override") -> 
         if not isinstance(nxt, dict):
             raise GasbenchError(f"{where}: '{dotted}': '{part}' is not a section")
         node = nxt
-    node[parts[-1]] = value
+    last = parts[-1]
+    if isinstance(value, dict) and isinstance(node.get(last), dict):
+        node[last] = _merge(node[last], value)  # a section given as a mapping merges, as base: does
+    else:
+        node[last] = value
     return out
 
 

@@ -107,6 +107,10 @@ def test_raw_mode_reads_values(tmp_path):
     assert g.free.tolist() == [[True, False, False, False, False]]
     assert g.occupied.tolist() == [[False, True, False, False, False]]
     assert g.unknown.tolist() == [[False, False, True, True, True]]  # 150 is no percentage
+    # the thresholds are strict, also where 100 x threshold is not exact in floating point
+    write_pgm(tmp_path / "t.pgm", np.array([[7, 29, 6, 30]]))
+    g = load_ros_map(write_yaml(tmp_path / "t.yaml", "t.pgm", mode="raw", free_thresh=0.07, occupied_thresh=0.29))
+    assert g.free.tolist() == [[False, False, True, False]] and g.occupied.tolist() == [[False, False, False, True]]
 
 
 def test_trinary_png_averages_alpha_in_as_map_server(tmp_path):
@@ -120,6 +124,10 @@ def test_trinary_png_averages_alpha_in_as_map_server(tmp_path):
     Image.fromarray(rgba[..., :3].copy(), "RGB").save(tmp_path / "rgb.png")  # no alpha: 205 is unknown
     g = load_ros_map(write_yaml(tmp_path / "rgb.yaml", "rgb.png", free_thresh=0.196))
     assert g.unknown.tolist() == [[True, False, False]]
+    # grey + alpha (PIL mode LA) reads as the same RGBA: map_server sees R = G = B = grey
+    Image.fromarray(rgba[..., [0, 3]].copy(), "LA").save(tmp_path / "la.png")
+    g = load_ros_map(write_yaml(tmp_path / "la.yaml", "la.png", free_thresh=0.196))
+    assert g.free.tolist() == [[True, False, True]] and g.occupied.tolist() == [[False, True, False]]
 
 
 def test_palette_png_reads_colours_not_indices(tmp_path):

@@ -245,3 +245,18 @@ def test_base_cannot_be_overridden_and_1e6_gets_a_hint():
         apply_overrides(sc, {"base": "indoor"})
     with pytest.raises(GasbenchError, match=r"radius_m = '1e6' is not allowed; expected a number \(write 1\.0e\+06"):
         apply_overrides(sc, {"sensing.radius_m": "1e6"})
+
+
+def test_a_section_given_as_a_mapping_merges_into_the_scenario():
+    s = apply_overrides(load_scenario("indoor"), {"sensing": {"radius_m": 5.0}, "gas.sources": {"count": 2}})
+    assert s.sensing.radius_m == 5.0 and s.sensing.aim_height_m == 0.5 and s.sensing.pan_rate_deg_s == 3.0
+    assert s.gas.sources.count == 2 and s.gas.sources.pipes_only and s.gas.sources.min_spacing_m == 4.0
+
+
+def test_map_errors_name_the_file_and_the_key(tmp_path):
+    bad = write(tmp_path, "map: {ascii: \"...\\n..\"}\n", "ragged.yaml")
+    with pytest.raises(GasbenchError, match=r"ragged\.yaml: map\.ascii: ASCII map line 2"):
+        load_scenario(bad).load_grid()
+    full = apply_overrides(load_scenario("random"), {"map.random.n": 12, "map.random.obstacle_fraction": 0.6})
+    with pytest.raises(GasbenchError, match=r"random\.yaml: map\.random: no connected random 12x12 map"):
+        full.load_grid()
