@@ -516,14 +516,27 @@ class TaskTimeoutError(BaseException):
     """
 
 
+#: [s] between repeats of a deadline's alarm, until its exception reaches the task.
+DEADLINE_REPEAT_S = 0.05
+
+
 @contextlib.contextmanager
 def _deadline(seconds: float | None) -> Iterator[None]:
-    """Raise :class:`TaskTimeoutError` after ``seconds`` (main thread only; elsewhere a no-op)."""
+    """Raise :class:`TaskTimeoutError` after ``seconds`` (main thread only; elsewhere a no-op).
+
+    The alarm repeats every ``DEADLINE_REPEAT_S`` until its exception gets out: one
+    raised while the interpreter runs a gc callback or a ``__del__`` is swallowed there
+    ("Exception ignored in ..."), and the task would otherwise run on to its end.
+    """
     if not seconds or threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
         yield
         return
+    active = [True]
 
     def fire(signum: int, frame: Any) -> None:
+        if not active[0]:
+            return  # a late alarm while the deadline is being taken down
+        signal.setitimer(signal.ITIMER_REAL, DEADLINE_REPEAT_S)
         raise TaskTimeoutError(f"task exceeded its timeout of {seconds:g} s")
 
     old = signal.signal(signal.SIGALRM, fire)
@@ -534,8 +547,14 @@ def _deadline(seconds: float | None) -> Iterator[None]:
             pass
         yield
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        while True:  # an alarm may land in here too: retry until the deadline is down
+            try:
+                active[0] = False
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                signal.signal(signal.SIGALRM, old)
+                break
+            except TaskTimeoutError:
+                continue
 
 
 def _num(v: Any) -> Any:

@@ -410,6 +410,29 @@ def test_a_run_task_past_its_timeout_stops_and_is_a_timeout_row():
     assert row["status"] == "timeout" and row["error"] == "task exceeded its timeout of 0.5 s"
 
 
+def test_a_deadline_swallowed_once_fires_again():
+    # an alarm that lands in a gc callback is lost there ("Exception ignored in"): the
+    # deadline must still end the task, and leave no timer or handler behind
+    import signal
+    import time
+
+    from gasbench.sweep import TaskTimeoutError, _deadline
+
+    before = signal.getsignal(signal.SIGALRM)
+    swallowed = []
+    t0 = time.perf_counter()
+    with pytest.raises(TaskTimeoutError), _deadline(0.2):
+        while time.perf_counter() - t0 < 5.0:
+            try:
+                time.sleep(0.01)
+            except TaskTimeoutError:
+                if swallowed:
+                    raise
+                swallowed.append(time.perf_counter() - t0)  # as a gc callback would
+    assert swallowed and time.perf_counter() - t0 < 1.0
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) == before
+
+
 def test_plan_task_metrics():
     row = run_task(expand(_spec(planners=["conv-spp"]))[0])
     m = row["metrics"]
