@@ -232,7 +232,7 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     t = table[table["status"] != "error"]
     names = t["planner"].tolist()
     x = np.arange(len(names))
-    from gasbench.plots import FALSE_NEGATIVE, _plain_log_axis
+    from gasbench.plots import FALSE_NEGATIVE, plain_log_axis
     from gasbench.report import PLANNER_STYLE
 
     # the offline planners in their Fig. 7 colours, the zoo's others grey
@@ -264,7 +264,7 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     axes[2].scatter(x, shown, color=colors, s=40, zorder=3)
     labels(axes[2], x, shown, ".2g", lift=5.0)  # clear of the marker
     axes[2].set_yscale("log")
-    _plain_log_axis(axes[2].yaxis)
+    plain_log_axis(axes[2].yaxis)
     axes[2].margins(y=0.2)
     axes[2].set_title("planning time [s]", fontsize=9)
     axes[2].set_xticks(x, names, rotation=35, ha="right", fontsize=8)

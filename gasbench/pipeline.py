@@ -95,7 +95,7 @@ def _own_order(cover: Cover, tour_nodes: np.ndarray) -> list[int] | None:
     """The planner's own visiting order (an online planner's ``Cover.info["order"]``) as
     tour-node positions, start first, each once; None when the planner has none or it
     does not visit exactly the selection."""
-    own = cover.info.get("order") if isinstance(cover.info, dict) else None
+    own = cover.info.get("order")
     if not own:
         return None
     position = {int(c): i for i, c in enumerate(tour_nodes[1:], start=1)}

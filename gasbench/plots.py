@@ -20,6 +20,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 if TYPE_CHECKING:  # annotations only: no import cycle, and pandas / the simulator stay unloaded
     import pandas as pd
+    from matplotlib.axis import Axis
 
     from gasbench.candidates import Candidates
     from gasbench.grid import OccupancyGrid
@@ -258,7 +259,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
     return ax.figure
 
 
-def _plain_log_axis(axis) -> None:
+def plain_log_axis(axis: Axis) -> None:
     """A log axis labelled 1, 2, 5, 10, 20, ... in plain numbers, without minor labels."""
     axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
@@ -288,7 +289,7 @@ def _reading_histogram(ax: plt.Axes, configurations: pd.DataFrame, threshold: fl
             label=["covers no source", "covers a source"])
     ax.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:g} ppm·m")
     ax.set_xscale("log")
-    _plain_log_axis(ax.xaxis)
+    plain_log_axis(ax.xaxis)
     ax.legend(fontsize=8)
 
 
@@ -345,7 +346,7 @@ def plot_summary(trials: pd.DataFrame, configurations: pd.DataFrame, threshold: 
         c.scatter(rate[~hit], margin[~hit], s=30, color="#d62728", marker="x", label=f"missed ({(~hit).sum()})")
         c.axhline(1.0, color="k", ls="--", lw=1, label="own gas alone reaches the threshold (margin 1)")
         c.set_yscale("log")
-        _plain_log_axis(c.yaxis)
+        plain_log_axis(c.yaxis)
         c.set_xlabel("leak rate [g/s]")
         c.set_ylabel("detection margin (own gas / (threshold - background))")
         c.legend(fontsize=8)
