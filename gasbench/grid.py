@@ -360,7 +360,12 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
         occupied=occupied[::-1], unknown=unknown[::-1], cell_size=res,
         origin=(origin[0], origin[1]), source=str(yaml_path),
     )
-    return grid if cell_size is None else resample(grid, cell_size)
+    if cell_size is None:
+        return grid
+    try:
+        return resample(grid, cell_size)
+    except GasbenchError as exc:  # every message of this function names its map file
+        raise GasbenchError(f"{yaml_path}: {exc}") from None
 
 
 def save_ros_map(grid: OccupancyGrid, directory: str | Path, name: str = "grid") -> Path:

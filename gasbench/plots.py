@@ -322,9 +322,8 @@ def plot_summary(trials: pd.DataFrame, configurations: pd.DataFrame, threshold: 
     # sources as a tick over each trial's group: a bar of its own would hide behind "detected"
     a.scatter(x, ok["sources"].to_numpy(dtype=float), marker="_", s=max(40.0, 4000.0 / max(len(ok), 1)),
               color="k", zorder=3, label="sources")
-    top = max([1.0, *(float(ok[key].max()) for key, _, _ in bars if len(ok)),
-               float(ok["sources"].max()) if len(ok) else 0.0])
-    a.set_ylim(0, 1.3 * top)
+    counts = ok[["sources", *(key for key, _, _ in bars)]].to_numpy(dtype=float)
+    a.set_ylim(0, 1.3 * float(np.nanmax(counts, initial=1.0)))  # room for the legend
     every = max(1, int(np.ceil(len(ok) / 20)))  # at most ~20 labels
     a.set_xticks(x[::every], [str(n) for n in number[::every]])
     a.set_xlabel("trial")

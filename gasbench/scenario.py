@@ -237,22 +237,18 @@ class Scenario:
 
         m = self.map
         where = f"{m.ros}" if m.ros is not None else f"{self.path or self.name}: map"
-        source = "ros" if m.ros is not None else "ascii" if m.ascii is not None else "random"
-        try:
-            if m.ros is not None:
-                grid = load_ros_map(self.resolve(m.ros), cell_size=m.cell_size_m)
-            elif m.ascii is not None:
-                grid = from_ascii(m.ascii, cell_size=m.cell_size_m)
-            else:
-                r = m.random
-                grid = random_map(r.n, r.obstacle_fraction, r.seed, m.cell_size_m, r.connected)
-        except GasbenchError as exc:  # name the file and the key the map came from
-            if source == "ros":
-                ros = str(self.resolve(m.ros))
-                if str(exc).startswith(ros):  # the map file's own message names it
-                    raise
-                raise GasbenchError(f"{ros}: map.cell_size_m = {m.cell_size_m}: {exc}") from None
-            raise GasbenchError(f"{self.path or self.name}: map.{source}: {exc}") from None
+        if m.ros is not None:  # load_ros_map's messages name the map file
+            grid = load_ros_map(self.resolve(m.ros), cell_size=m.cell_size_m)
+        else:
+            source = "ascii" if m.ascii is not None else "random"
+            try:
+                if m.ascii is not None:
+                    grid = from_ascii(m.ascii, cell_size=m.cell_size_m)
+                else:
+                    r = m.random
+                    grid = random_map(r.n, r.obstacle_fraction, r.seed, m.cell_size_m, r.connected)
+            except GasbenchError as exc:  # name the file and the key the map came from
+                raise GasbenchError(f"{self.path or self.name}: map.{source}: {exc}") from None
         if grid.n_free == 0:
             raise GasbenchError(f"{where}: the map has no free cell at {m.cell_size_m} m cells")
         return self._reachable_part(grid, where)

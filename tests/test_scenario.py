@@ -151,7 +151,7 @@ def test_unknown_scenario_name_suggests():
 
 def test_cell_size_below_resolution(tmp_path, shared_maps):
     p = write(tmp_path, f"map: {{ros: {shared_maps / 'depot.yaml'}, cell_size_m: 0.01}}\n")
-    with pytest.raises(GasbenchError, match="below the map resolution"):
+    with pytest.raises(GasbenchError, match=r"depot\.yaml: cell size 0\.01 m is below the map resolution"):
         load_scenario(p).load_grid()
 
 
