@@ -93,7 +93,10 @@ def test_outdoor_single_run(tmp_path):
     assert main(["run", "outdoor", "--trials", "1", "--out", str(out)]) == 0
     trials = pd.read_csv(out / "trials.csv")
     assert trials["sources"].iloc[0] == 4 and trials["status"].iloc[0] == "ok"
-    assert trials["detected"].iloc[0] >= 3
+    # paper §VI-B: all four leaks found; no configuration covering one reads negative
+    assert trials["detected"].iloc[0] == 4 and trials["false_negatives"].iloc[0] == 0
+    confs = pd.read_csv(out / "configurations.csv")
+    assert int(confs["false_positive"].sum()) == trials["false_positives"].iloc[0]
 
 
 @pytest.mark.slow
