@@ -9,7 +9,7 @@ frame of the planning grid)::
 
     {"schema": "gasbench.plan/1",
      "scenario": str, "planner": str, "tour_method": str,
-     "grid": {"file": "grid.yaml" | null, "fingerprint": str, "shape": [rows, cols],
+     "grid": {"file": "grid.yaml" | null, "fingerprint": str | null, "shape": [rows, cols],
               "cell_size": float, "origin": [x, y]},
      "sensing": {"n_headings": int, "radius_m": float, "fov_rad": float, "sensing_time_s": float,
                  "min_range_m": float},   # blind zone [m]; 0 = the paper's model; files without it: 0
@@ -20,9 +20,13 @@ frame of the planning grid)::
                 "arrival_s", "path": [[row, col, heading], ...]}],
      "return_path": [[row, col, heading], ...], "return_time_s": float,
      "totals": {"travel_time_s", "sensing_time_s", "mission_time_s"},
-     "bounds": {"cover_lower_bound_s", "cover_objective_s", "cover_status", "tour_lower_bound_s",
-                "tour_optimal"},
+     "bounds": {"cover_lower_bound_s": float | null, "cover_objective_s": float, "cover_status": str,
+                "tour_lower_bound_s": float | null, "tour_optimal": bool, "selected": int},
      "timings": {stage: seconds}}
+
+``bounds`` reports what the planners proved (a bound that is not finite is written as
+null; ``selected`` is the number of configurations); :meth:`Plan.load` only checks that
+it is a JSON object, since nothing downstream reads it.
 
 Each ``path`` runs from the previous pose (the start, for step 1) to the step's pose,
 both included.

@@ -55,6 +55,22 @@ def test_json_round_trip_is_exact(indoor, tmp_path):
         Plan.load(tmp_path / "missing.json")
 
 
+def test_schema_docstring_names_every_key_a_plan_writes(indoor):
+    """The module docstring is the plan JSON's documentation: every key that
+    ``Plan.to_dict`` writes (but the free-form stage names of ``timings``) is in it."""
+    import gasbench.plan
+
+    doc = gasbench.plan.__doc__
+    schema = doc[doc.index("JSON schema"):doc.index("Each ``path``")]
+    data = indoor.plan.to_dict()
+    keys = set(data)
+    for section in ("grid", "sensing", "motion", "start", "totals", "bounds"):
+        keys |= set(data[section])
+    keys |= set(data["steps"][0])
+    missing = sorted(k for k in keys if f'"{k}"' not in schema)
+    assert not missing, f"plan.json keys missing from gasbench.plan's schema docstring: {missing}"
+
+
 @pytest.mark.parametrize("name", ["indoor", "outdoor"])
 def test_greedy_and_tour_cover_the_paper_maps(name):
     problem = load_problem(load_scenario(name))
