@@ -339,6 +339,21 @@ def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatc
     assert np.allclose(sweep.end, sweep.origin + sweep.direction * sweep.length[:, None], atol=1e-6)
 
 
+def test_an_aimed_sweep_casts_one_probe_batch_then_one_beam_batch(world, robot, monkeypatch):
+    """As gasbench.sim.execute's docstring and README's *Simulation* say."""
+    calls = []
+    original = p.rayTestBatch
+
+    def counting(*args, **kwargs):
+        calls.append(len(args[0]))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(p, "rayTestBatch", counting)
+    robot.set_pose(2.0, 1.25, 0.4)
+    robot.sweep(center=0.0, fov=math.radians(90), step=math.radians(1), max_range=4.0, aim_height=0.5)
+    assert calls == [91, 91]
+
+
 def test_a_full_turn_sweep_casts_each_direction_once(world, robot):
     robot.set_pose(2.0, 1.25, 0.0)
     sweep = robot.sweep(center=0.0, fov=2 * math.pi, step=math.radians(1), max_range=4.0)

@@ -4,7 +4,9 @@ The robot follows the plan kinematically, pose by pose along each step's pose pa
 the mission clock adds t_c per forward move (√2·t_c diagonally) and t_r per rotation
 step, exactly the pose-graph costs the planner used, so the executed mission time
 equals the plan's.  At each configuration the pan joint sweeps the sector in fixed
-angular steps; all beams of a sweep are cast in one ``rayTestBatch``; each beam's
+angular steps; all beams of a sweep are cast in one ``rayTestBatch`` (an aimed sweep,
+``aim_height``, casts a batch of level probes first, and more than
+:data:`~gasbench.sim.robot.MAX_RAYS_PER_BATCH` rays take more batches); each beam's
 methane integral [ppm·m] comes from the plume field and the TDLAS adds background and
 noise from the trial's generator.
 """

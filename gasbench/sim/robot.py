@@ -514,7 +514,9 @@ class Robot:
         num_threads: int = 1,
         aim_height: float | None = None,
     ) -> Sweep:
-        """Pan the beam across ``fov`` and cast every beam in one ray batch.
+        """Pan the beam across ``fov`` and cast every beam in one ray batch (after a batch
+        of level probes when ``aim_height`` is given; see :func:`cast_rays` for sweeps of
+        more than :data:`MAX_RAYS_PER_BATCH` beams).
 
         Args:
             center: sweep centre [rad], relative to the robot heading.
