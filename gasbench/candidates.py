@@ -423,7 +423,8 @@ def check_coverable(cands: Candidates) -> None:
     """Raise :class:`InfeasibleError` naming free cells that no candidate sees.
 
     (With the own-cell rule every free cell is seen by its own candidates, so this only
-    fires for externally restricted candidate sets.)
+    fires with a blind zone, ``min_range_cells`` > 0, which leaves the own cell out, or
+    for externally restricted candidate sets.)
     """
     counts = np.diff(cands.V.indptr)
     bad = np.flatnonzero(counts == 0)
