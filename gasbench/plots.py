@@ -121,12 +121,9 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands
     ax.plot([plan.start["x"]], [plan.start["y"]], marker="*", color=START, mec="k", markersize=13, zorder=7)
     x0, x1, y0, y1 = grid.extent
     arrow = min(1.6, 0.08 * max(x1 - x0, y1 - y0))  # [m]: long enough to show past the number
-    for i, s in enumerate(plan.steps, start=1):
+    for s in plan.steps:
         ax.annotate("", xy=(s.x + arrow * math.cos(s.yaw), s.y + arrow * math.sin(s.yaw)), xytext=(s.x, s.y),
                     arrowprops={"arrowstyle": "-|>", "color": SECTOR, "lw": 1.2}, zorder=4)
-        if numbers:
-            ax.text(s.x, s.y, str(i), fontsize=7, ha="center", va="center", zorder=6,
-                    bbox={"boxstyle": "circle,pad=0.15", "fc": "white", "ec": SECTOR, "lw": 0.8})
     ax.set_xlim(grid.extent[0], grid.extent[1])
     ax.set_ylim(grid.extent[2], grid.extent[3])
     ax.set_title(title or (f"{plan.scenario}: {len(plan.steps)} configurations ({plan.planner}), "
@@ -138,7 +135,60 @@ def plot_plan(grid: OccupancyGrid, plan: Plan, ax: plt.Axes | None = None, cands
     if seen is not None:
         handles.append(Patch(fc=SEEN, ec="none", label="cells seen"))
     _legend(ax, handles, below=made)
+    if numbers:  # last: where a number may go depends on the axes' final size
+        _visit_numbers(ax, plan.steps)
     return ax.figure
+
+
+def _visit_numbers(ax: plt.Axes, steps: Sequence[Any], fontsize: float = 7.0) -> None:
+    """The visit order: a numbered circle on each configuration. A circle that would
+    overlap an earlier one, or run off the axes, goes beside its configuration instead
+    (first behind its heading, where its arrow is not), joined to it by a thin line.
+
+    The room is measured on the axes' size when this is called: a caller's figure that
+    changes its layout afterwards can shrink the axes and close the gaps again."""
+    texts = [ax.text(s.x, s.y, str(i), fontsize=fontsize, ha="center", va="center", zorder=6,
+                     bbox={"boxstyle": "circle,pad=0.15", "fc": "white", "ec": SECTOR, "lw": 0.8})
+             for i, s in enumerate(steps, start=1)]
+    if not texts:
+        return
+    ax.figure.draw_without_rendering()  # lays the figure out: the axes' size, so points per metre
+    data_to_px = ax.transData
+    poses = data_to_px.transform(np.array([(s.x, s.y) for s in steps], dtype=float))  # [px]
+    centres = poses.copy()  # of the circles, as placed [px]
+    radius = np.array([0.5 * max(t.get_bbox_patch().get_window_extent().width,
+                                 t.get_bbox_patch().get_window_extent().height) for t in texts])  # [px]
+    box = ax.get_window_extent()
+    gap = 1.0  # [px] between two circles
+    placed: list[int] = []
+    for i, (text, s) in enumerate(zip(texts, steps, strict=True)):
+        r = radius[i]
+        others = np.delete(poses, i, axis=0)
+        behind = s.yaw + math.pi  # screen angles are the map's: equal aspect, y up
+        offsets = [(0.0, 0.0)] + [
+            (k * 2.2 * r * math.cos(behind + a), k * 2.2 * r * math.sin(behind + a))
+            for k in range(1, 6) for a in (0.0, *(sign * j * math.pi / 6 for j in range(1, 7) for sign in (1, -1)))]
+        best, best_room = None, -math.inf
+        for dx, dy in offsets:
+            c = poses[i] + (dx, dy)
+            room = min((float(np.hypot(*(c - centres[j]))) - r - radius[j] - gap for j in placed),
+                       default=math.inf)
+            inside = box.x0 + r <= c[0] <= box.x1 - r and box.y0 + r <= c[1] <= box.y1 - r
+            if (dx, dy) != (0.0, 0.0) and len(others):  # a moved circle leaves the other poses in view
+                room = min(room, float(np.hypot(*(others - c).T).min()) - r)
+            if room >= 0 and inside:
+                best = c
+                break
+            if inside and room > best_room:
+                best, best_room = c, room
+        if best is None:  # nowhere inside the axes: keep it on its pose
+            best = poses[i]
+        at_number = data_to_px.inverted().transform(best)
+        if not np.allclose(best, poses[i]):
+            text.set_position(at_number)
+            ax.plot([s.x, at_number[0]], [s.y, at_number[1]], color=SECTOR, lw=0.6, zorder=5)
+        centres[i] = best
+        placed.append(i)
 
 
 def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | None = None,
