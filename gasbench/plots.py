@@ -38,6 +38,8 @@ SOURCE = "#d62728"
 START = "#ffd000"
 SEEN = "#d9e7fb"
 FALSE_NEGATIVE = "#6a3d9a"
+#: Hatch of the false positives' sectors in the trial figures.
+FALSE_POSITIVE_HATCH = "//"
 #: Methane [ppm] above ambient below which the trial figures leave a cell blank.
 GAS_FLOOR_PPM = 5.0
 
@@ -235,8 +237,8 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
 def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, sources: np.ndarray,
                ax: plt.Axes | None = None, title: str | None = None, gas: np.ndarray | None = None,
                wind: tuple[float, float] | None = None) -> plt.Figure:
-    """Paper Fig. 10: positive configurations (green), false positives (orange), false
-    negatives (purple outline), sources in red; optionally the methane under them.
+    """Paper Fig. 10: positive configurations (green), false positives (orange, hatched),
+    false negatives (purple dashed outline), sources in red; optionally the methane under them.
 
     Args:
         configurations: one row per plan step with boolean columns ``positive``,
@@ -277,21 +279,24 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         ax.text(cx, cy + 0.6 * length, f"wind {speed:.2f} m/s", fontsize=8, ha="center", va="bottom", zorder=7)
     radius = plan.sensing["radius_m"]
     steps = list(plan.steps)
+    # false positives are hatched as well: green and orange fills are the same grey, and
+    # nearly the same colour to a protanope
     kinds = [
-        ("negative", ~configurations["positive"].to_numpy(), "#9e9e9e", 0.05),
+        ("negative", ~configurations["positive"].to_numpy(), "#9e9e9e", 0.05, None),
         ("true positive", configurations["positive"].to_numpy() & ~configurations["false_positive"].to_numpy(),
-         "#2ca02c", 0.30),
-        ("false positive", configurations["false_positive"].to_numpy(), "#ff7f0e", 0.35),
+         "#2ca02c", 0.30, None),
+        ("false positive", configurations["false_positive"].to_numpy(), "#ff7f0e", 0.35, FALSE_POSITIVE_HATCH),
     ]
     handles = []
-    for label, mask, color, alpha in kinds:
+    for label, mask, color, alpha, hatch in kinds:
         sel = [s for s, m in zip(steps, mask, strict=True) if m]
         if not sel:
             continue
         pc = PatchCollection(_sector_patches(sel, radius), facecolor=to_rgba(color, 0.6 * alpha),
-                             edgecolor=to_rgba(color, min(1.0, 3 * alpha)), linewidth=1.0, label=label)
+                             edgecolor=to_rgba(color, min(1.0, 3 * alpha)), linewidth=1.0, label=label, hatch=hatch)
         ax.add_collection(pc)
-        handles.append(plt.Rectangle((0, 0), 1, 1, color=color, alpha=min(1.0, alpha + 0.3), label=label))
+        handles.append(plt.Rectangle((0, 0), 1, 1, fc=to_rgba(color, min(1.0, alpha + 0.3)), ec=color, hatch=hatch,
+                                     label=label))
     fn = configurations["false_negative"].to_numpy()
     sel = [s for s, m in zip(steps, fn, strict=True) if m]
     if sel:

@@ -52,3 +52,30 @@ def test_visit_numbers_do_not_cover_each_other(indoor):
             moved += 1
             assert any(len(v) == 2 and np.allclose(v, [(step.x, step.y), (x, y)]) for v in lines), k
     assert 0 < moved < len(plan.steps) // 2  # only the crowded ones move
+
+
+def _outcomes(n: int, positive: list[int], false_positive: list[int], false_negative: list[int]):
+    import pandas as pd
+
+    flags = {name: np.isin(np.arange(n), which) for name, which in
+             (("positive", positive), ("false_positive", false_positive), ("false_negative", false_negative))}
+    return pd.DataFrame({"step": np.arange(n), **flags})
+
+
+def test_false_positives_differ_from_true_positives_by_more_than_hue(indoor):
+    # green and orange at the sectors' alpha are the same grey (0.911 against 0.912) and
+    # nearly one colour to a protanope: the false positives carry a hatch as well
+    from matplotlib.collections import PatchCollection
+
+    from gasbench.plots import FALSE_POSITIVE_HATCH, plot_trial
+
+    grid, plan = indoor
+    conf = _outcomes(len(plan.steps), positive=[0, 1, 2, 5], false_positive=[1, 5], false_negative=[3])
+    fig = plot_trial(grid, plan, conf, np.array([[10.25, 5.25]]))
+    ax = fig.axes[0]
+    sectors = {pc.get_label(): pc for pc in ax.collections if isinstance(pc, PatchCollection)}
+    assert len(sectors["false positive"].get_paths()) == 2 and len(sectors["true positive"].get_paths()) == 2
+    assert sectors["false positive"].get_hatch() == FALSE_POSITIVE_HATCH
+    assert not sectors["true positive"].get_hatch() and not sectors["negative"].get_hatch()
+    handles = {h.get_label(): h for h in fig.legends[0].legend_handles}
+    assert handles["false positive"].get_hatch() == FALSE_POSITIVE_HATCH and not handles["true positive"].get_hatch()
