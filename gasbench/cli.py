@@ -280,7 +280,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     from gasbench.evaluate import run_trials, table1, trial_frames
     from gasbench.grid import save_ros_map
@@ -369,13 +368,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if row["status"] != "ok":
             continue
         c = confs[confs["seed"] == row["seed"]]
-        # sources are re-drawn from the trial's seed (cheap and exact)
+        # the leaks as sources.csv has them (which were detected); their gas and the wind
+        # are re-drawn from the trial's seed (cheap and exact)
+        leaks = sources[sources["seed"] == row["seed"]].sort_values("source")
         setup = draw_trial(scenario, grid, int(row["seed"]), trial_rng(scenario, int(row["seed"])), places)
-        src = np.array([[s.x, s.y] for s in setup.sources])
-        fig = plot_trial(grid, plan, c.reset_index(drop=True), src,
+        fig = plot_trial(grid, plan, c.reset_index(drop=True), leaks[["x", "y"]].to_numpy(dtype=float),
                          title=f"trial {t} (seed {row['seed']}): {row['detected']}/{row['sources']} detected, "
                                f"{row['false_positives']} FP, {row['false_negatives']} FN",
-                         gas=gas_map(scenario, grid, setup), wind=(setup.wind.direction, setup.wind.speed))
+                         gas=gas_map(scenario, grid, setup), wind=(setup.wind.direction, setup.wind.speed),
+                         detected=leaks["detected"].to_numpy(dtype=bool))
         fig.savefig(out / f"trial_{t:02d}.png", dpi=120)
         plt.close(fig)
     fig = plot_summary(trials, confs, scenario.sensor.threshold_ppm_m, sources)

@@ -236,7 +236,7 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
 
 def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, sources: np.ndarray,
                ax: plt.Axes | None = None, title: str | None = None, gas: np.ndarray | None = None,
-               wind: tuple[float, float] | None = None) -> plt.Figure:
+               wind: tuple[float, float] | None = None, detected: np.ndarray | None = None) -> plt.Figure:
     """Paper Fig. 10: positive configurations (green), false positives (orange, hatched),
     false negatives (purple dashed outline), sources in red; optionally the methane under them.
 
@@ -249,6 +249,8 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
             ``GAS_FLOOR_PPM`` up, with a colour bar.
         wind: optional ``(direction [rad] the air moves towards, speed [m/s])``, drawn as
             an arrow in the lower left corner.
+        detected: optional ``(n,)`` bool, whether each source was detected (the
+            ``detected`` column of sources.csv); the missed ones are drawn as crosses.
 
     The legend goes under the map when the function makes the figure, and into the
     axes when ``ax`` is given.
@@ -304,8 +306,21 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
                                           linewidth=1.6, linestyle="--"))
         handles.append(plt.Rectangle((0, 0), 1, 1, fc="none", ec=FALSE_NEGATIVE, ls="--", label="false negative"))
     if len(sources):
-        ax.scatter(sources[:, 0], sources[:, 1], s=70, color=SOURCE, edgecolor="k", zorder=6)
-        handles.append(plt.Line2D([], [], marker="o", color=SOURCE, mec="k", ls="", label="gas source"))
+        if detected is None:
+            ax.scatter(sources[:, 0], sources[:, 1], s=70, color=SOURCE, edgecolor="k", zorder=6)
+            handles.append(plt.Line2D([], [], marker="o", color=SOURCE, mec="k", ls="", label="gas source"))
+        else:
+            hit = np.asarray(detected, dtype=bool)
+            if hit.shape != (len(sources),):
+                raise ValueError(f"detected must be one flag per source ({len(sources)}), got shape {hit.shape}")
+            # a cross, not only another colour: the missed leak is what the reader looks for
+            for which, marker, size, label in ((hit, "o", 70, "gas source, detected"),
+                                               (~hit, "X", 110, "gas source, missed")):
+                if which.any():
+                    ax.scatter(sources[which, 0], sources[which, 1], s=size, marker=marker, color=SOURCE,
+                               edgecolor="k", zorder=6, label=label)
+                    handles.append(plt.Line2D([], [], marker=marker, color=SOURCE, mec="k", ls="", label=label,
+                                              markersize=6 if marker == "o" else 8))
     _legend(ax, handles, below=made)
     ax.set_xlim(grid.extent[0], grid.extent[1])
     ax.set_ylim(grid.extent[2], grid.extent[3])

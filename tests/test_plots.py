@@ -79,3 +79,40 @@ def test_false_positives_differ_from_true_positives_by_more_than_hue(indoor):
     assert not sectors["true positive"].get_hatch() and not sectors["negative"].get_hatch()
     handles = {h.get_label(): h for h in fig.legends[0].legend_handles}
     assert handles["false positive"].get_hatch() == FALSE_POSITIVE_HATCH and not handles["true positive"].get_hatch()
+
+
+def test_missed_sources_are_crosses_and_run_passes_which_were_missed(indoor, tmp_path, monkeypatch):
+    import pandas as pd
+    from matplotlib.collections import PathCollection
+
+    import gasbench.plots as plots
+    from gasbench.cli import main
+
+    grid, plan = indoor
+    conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[3])
+    src = np.array([[10.25, 5.25], [39.25, 6.75], [22.25, 9.25]])
+    fig = plots.plot_trial(grid, plan, conf, src, detected=np.array([True, False, True]))
+    dots = {c.get_label(): c.get_offsets() for c in fig.axes[0].collections if isinstance(c, PathCollection)}
+    np.testing.assert_array_equal(dots["gas source, missed"], src[[1]])
+    np.testing.assert_array_equal(dots["gas source, detected"], src[[0, 2]])
+    labels = [h.get_label() for h in fig.legends[0].legend_handles]
+    assert "gas source, missed" in labels and "gas source, detected" in labels
+    with pytest.raises(ValueError, match="one flag per source"):
+        plots.plot_trial(grid, plan, conf, src, detected=np.array([True, False]))
+    # gasbench run draws each trial's leaks where sources.csv puts them, with its detected flags
+    drawn = []
+    real = plots.plot_trial
+
+    def spy(grid, plan, configurations, sources, **kw):
+        drawn.append((np.asarray(sources), kw.get("detected")))
+        return real(grid, plan, configurations, sources, **kw)
+
+    monkeypatch.setattr(plots, "plot_trial", spy)
+    out = tmp_path / "run"
+    assert main(["run", "random-8", "--radius", "3", "--set", "gas.sources.count=2", "--trials", "2",
+                 "--out", str(out)]) == 0
+    leaks = pd.read_csv(out / "sources.csv")
+    assert len(drawn) == 2
+    for (xy, flags), (_, want) in zip(drawn, leaks.groupby("seed", sort=True), strict=True):
+        np.testing.assert_array_equal(xy, want[["x", "y"]].to_numpy())
+        np.testing.assert_array_equal(flags, want["detected"].to_numpy(dtype=bool))
