@@ -246,7 +246,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         sources: ``(n, 2+)`` source positions ``x, y`` [m].
         gas: optional ``(rows, cols)`` methane above ambient [ppm] at the cell centres
             (e.g. :func:`gasbench.evaluate.gas_map`), drawn in blue on a log scale from
-            ``GAS_FLOOR_PPM`` up, with a colour bar.
+            ``GAS_FLOOR_PPM`` up, with a colour bar, in every cell but the occupied ones.
         wind: optional ``(direction [rad] the air moves towards, speed [m/s])``, drawn as
             an arrow in the lower left corner.
         detected: optional ``(n,)`` bool, whether each source was detected (the
@@ -264,7 +264,8 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         if gas.shape != grid.shape:
             raise ValueError(f"gas must be one value per grid cell {grid.shape}, got {gas.shape}")
         top = max(float(gas.max()), GAS_FLOOR_PPM * 10.0)
-        shown = np.ma.masked_less(gas, GAS_FLOOR_PPM)
+        # not over obstacles: the gas passes trees, but drawn on them it hides where they stand
+        shown = np.ma.masked_where((gas < GAS_FLOOR_PPM) | grid.occupied, gas)
         im = ax.imshow(shown, origin="lower", extent=grid.extent, cmap="Blues", alpha=0.75,
                        norm=LogNorm(GAS_FLOOR_PPM, top), interpolation="nearest", zorder=3)
         ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ above ambient at leak height [ppm]")

@@ -116,3 +116,25 @@ def test_missed_sources_are_crosses_and_run_passes_which_were_missed(indoor, tmp
     for (xy, flags), (_, want) in zip(drawn, leaks.groupby("seed", sort=True), strict=True):
         np.testing.assert_array_equal(xy, want[["x", "y"]].to_numpy())
         np.testing.assert_array_equal(flags, want["detected"].to_numpy(dtype=bool))
+
+
+def test_the_gas_leaves_obstacles_in_view():
+    # outdoor's plume runs through trees (53 tree cells above 5 ppm in trial 1): drawn over
+    # them, it hid where they stand
+    from matplotlib.colors import LogNorm
+
+    from gasbench.plots import GAS_FLOOR_PPM, plot_trial
+    from gasbench.scenario import scenario_from_dict
+
+    s = scenario_from_dict({"name": "trees", "map": {"ascii": ".....\n..#..\n.....\n", "cell_size_m": 1.0},
+                            "sensing": {"headings": 4, "radius_m": 3.0, "fov_deg": 90.0},
+                            "motion": {"start": [0.5, 0.5, 0.0]}}, where="test")
+    res = plan_scenario(s)
+    grid = res.problem.grid
+    assert grid.occupied.sum() == 1
+    gas = np.full(grid.shape, 50.0)
+    gas[0, 0] = 1.0  # below the floor
+    conf = _outcomes(len(res.plan.steps), [], [], [])
+    fig = plot_trial(grid, res.plan, conf, np.empty((0, 2)), gas=gas)
+    (image,) = [im for im in fig.axes[0].images if isinstance(im.norm, LogNorm)]
+    np.testing.assert_array_equal(image.get_array().mask, (gas < GAS_FLOOR_PPM) | grid.occupied)
