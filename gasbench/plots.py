@@ -202,7 +202,8 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
     Args:
         sources: optional ``(n, 2+)`` source positions ``x, y`` [m].
         vmax: top of the colour scale [ppm·m]; default the 99.5th percentile of the
-            readings (at least 1 ppm·m).
+            readings (at least 1 ppm·m). Readings above it take the top colour, and the
+            colour bar ends in an arrow.
         threshold: optional detection threshold [ppm·m], marked on the colour bar.
     """
     if ax is None:
@@ -219,7 +220,11 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
     lc = LineCollection(segs, array=reading, cmap="viridis", linewidths=0.5, alpha=0.7)
     lc.set_clim(0, vmax)
     ax.add_collection(lc)
-    cb = ax.figure.colorbar(lc, ax=ax, label="TDLAS reading [ppm·m]", location="bottom", shrink=0.5, aspect=40)
+    # readings above the scale are drawn in its top colour: the bar's arrow says there are some
+    finite = reading[np.isfinite(reading)]
+    above = bool(finite.size and finite.max() > vmax)
+    cb = ax.figure.colorbar(lc, ax=ax, label="TDLAS reading [ppm·m]", location="bottom", shrink=0.5, aspect=40,
+                            extend="max" if above else "neither")
     if threshold is not None and threshold <= vmax:  # a vmax given below it leaves the mark out
         cb.ax.axvline(threshold, color=SOURCE, lw=1.5)
         cb.ax.text(threshold, 1.15, f"threshold {threshold:g}", color=SOURCE, fontsize=8, ha="center",

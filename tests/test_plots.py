@@ -138,3 +138,23 @@ def test_the_gas_leaves_obstacles_in_view():
     fig = plot_trial(grid, res.plan, conf, np.empty((0, 2)), gas=gas)
     (image,) = [im for im in fig.axes[0].images if isinstance(im.norm, LogNorm)]
     np.testing.assert_array_equal(image.get_array().mask, (gas < GAS_FLOOR_PPM) | grid.occupied)
+
+
+def test_readings_above_the_colour_scale_say_so(indoor):
+    # the scale stops at the 99.5th percentile: indoor's top beam read 17,926 ppm·m on a
+    # bar ending at 6100, with nothing to say the scale was cut
+    from types import SimpleNamespace
+
+    from gasbench.plots import plot_execution
+
+    grid, _ = indoor
+    reading = np.r_[np.linspace(100.0, 2000.0, 300), 17926.0]
+    n = reading.size
+    beams = {"reading": reading, "origin": np.tile([5.0, 10.0, 1.0], (n, 1)),
+             "end": np.c_[np.linspace(6, 14, n), np.full(n, 10.5), np.zeros(n)]}
+    ex = SimpleNamespace(beams=beams)
+    for vmax, threshold, extend in ((None, 1000.0, "max"), (20000.0, 1000.0, "neither"), (None, 30000.0, "neither")):
+        fig = plot_execution(grid, ex, vmax=vmax, threshold=threshold)
+        (lc,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
+        assert (reading.max() > lc.get_clim()[1]) == (extend == "max")
+        assert lc.colorbar.extend == extend, (vmax, threshold)
