@@ -376,7 +376,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                          title=f"trial {t} (seed {row['seed']}): {row['detected']}/{row['sources']} detected, "
                                f"{row['false_positives']} FP, {row['false_negatives']} FN",
                          gas=gas_map(scenario, grid, setup), wind=(setup.wind.direction, setup.wind.speed),
-                         detected=leaks["detected"].to_numpy(dtype=bool))
+                         detected=leaks["detected"].to_numpy(dtype=bool), cands=res.problem.cands)
         fig.savefig(out / f"trial_{t:02d}.png", dpi=120)
         plt.close(fig)
     fig = plot_summary(trials, confs, scenario.sensor.threshold_ppm_m, sources)

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import ListedColormap, LogNorm, to_rgba
 from matplotlib.figure import Figure
-from matplotlib.patches import Patch, Wedge
+from matplotlib.patches import Patch, Rectangle, Wedge
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 if TYPE_CHECKING:  # annotations only: no import cycle, and pandas / the simulator stay unloaded
@@ -81,6 +81,13 @@ def _legend(ax: plt.Axes, handles: list[Any], below: bool) -> None:
         ax.figure.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8, frameon=False)
     else:
         ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.9)
+
+
+def _cell_patches(grid: OccupancyGrid, cells: np.ndarray) -> list[Rectangle]:
+    """A square per ``(row, col)`` of ``cells``, in world coordinates [m]."""
+    x, y = grid.cell_to_world(cells[:, 0], cells[:, 1])
+    h = grid.cell_size / 2
+    return [Rectangle((cx - h, cy - h), grid.cell_size, grid.cell_size) for cx, cy in zip(x, y, strict=True)]
 
 
 def _sector_patches(steps: Sequence[Any], radius: float) -> list[Wedge]:
@@ -241,7 +248,8 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
 
 def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, sources: np.ndarray,
                ax: plt.Axes | None = None, title: str | None = None, gas: np.ndarray | None = None,
-               wind: tuple[float, float] | None = None, detected: np.ndarray | None = None) -> plt.Figure:
+               wind: tuple[float, float] | None = None, detected: np.ndarray | None = None,
+               cands: Candidates | None = None) -> plt.Figure:
     """Paper Fig. 10: positive configurations (green), false positives (orange, hatched),
     false negatives (purple dashed outline), sources in red; optionally the methane under them.
 
@@ -256,6 +264,10 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
             an arrow in the lower left corner.
         detected: optional ``(n,)`` bool, whether each source was detected (the
             ``detected`` column of sources.csv); the missed ones are drawn as crosses.
+        cands: optional, the plan's candidates: each configuration is then filled over
+            the cells it sees, the sensing area Table I scores (a wall in the sector
+            stops it), and its sector only outlined. Without them the whole sector is
+            filled, so a leak behind a wall can lie inside a false positive's fill.
 
     The legend goes under the map when the function makes the figure, and into the
     axes when ``ax`` is given.
@@ -300,9 +312,17 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         sel = [s for s, m in zip(steps, mask, strict=True) if m]
         if not sel:
             continue
-        pc = PatchCollection(_sector_patches(sel, radius), facecolor=to_rgba(color, 0.6 * alpha),
-                             edgecolor=to_rgba(color, min(1.0, 3 * alpha)), linewidth=1.0, label=label, hatch=hatch)
-        ax.add_collection(pc)
+        edge = to_rgba(color, min(1.0, 3 * alpha))
+        if cands is None:
+            ax.add_collection(PatchCollection(_sector_patches(sel, radius), facecolor=to_rgba(color, 0.6 * alpha),
+                                              edgecolor=edge, linewidth=1.0, label=label, hatch=hatch))
+        else:
+            ax.add_collection(PatchCollection(_sector_patches(sel, radius), facecolor="none", edgecolor=edge,
+                                              linewidth=0.8, label=f"{label} sectors"))
+            seen = np.unique(np.concatenate([cands.seen_by(s.candidate) for s in sel]))
+            cells = _cell_patches(grid, cands.cells[seen])
+            ax.add_collection(PatchCollection(cells, facecolor=to_rgba(color, 0.6 * alpha), edgecolor=edge,
+                                              linewidth=0.0, label=label, hatch=hatch))
         handles.append(plt.Rectangle((0, 0), 1, 1, fc=to_rgba(color, min(1.0, alpha + 0.3)), ec=color, hatch=hatch,
                                      label=label))
     fn = configurations["false_negative"].to_numpy()

@@ -18,7 +18,7 @@ from gasbench.scenario import load_scenario
 @pytest.fixture(scope="module")
 def indoor():
     res = plan_scenario(load_scenario("indoor"))
-    return res.problem.grid, res.plan
+    return res.problem.grid, res.plan, res.problem.cands
 
 
 def _circles(ax):
@@ -33,7 +33,7 @@ def _circles(ax):
 
 def test_visit_numbers_do_not_cover_each_other(indoor):
     # indoor's configurations 16 and 18 stand 0.5 m apart: 18's circle hid the 1 of 16
-    grid, plan = indoor
+    grid, plan, _ = indoor
     fig = plot_plan(grid, plan)
     fig.draw_without_rendering()
     ax = fig.axes[0]
@@ -69,7 +69,7 @@ def test_false_positives_differ_from_true_positives_by_more_than_hue(indoor):
 
     from gasbench.plots import FALSE_POSITIVE_HATCH, plot_trial
 
-    grid, plan = indoor
+    grid, plan, _ = indoor
     conf = _outcomes(len(plan.steps), positive=[0, 1, 2, 5], false_positive=[1, 5], false_negative=[3])
     fig = plot_trial(grid, plan, conf, np.array([[10.25, 5.25]]))
     ax = fig.axes[0]
@@ -88,7 +88,7 @@ def test_missed_sources_are_crosses_and_run_passes_which_were_missed(indoor, tmp
     import gasbench.plots as plots
     from gasbench.cli import main
 
-    grid, plan = indoor
+    grid, plan, _ = indoor
     conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[3])
     src = np.array([[10.25, 5.25], [39.25, 6.75], [22.25, 9.25]])
     fig = plots.plot_trial(grid, plan, conf, src, detected=np.array([True, False, True]))
@@ -147,7 +147,7 @@ def test_readings_above_the_colour_scale_say_so(indoor):
 
     from gasbench.plots import plot_execution
 
-    grid, _ = indoor
+    grid, _, _ = indoor
     reading = np.r_[np.linspace(100.0, 2000.0, 300), 17926.0]
     n = reading.size
     beams = {"reading": reading, "origin": np.tile([5.0, 10.0, 1.0], (n, 1)),
@@ -158,3 +158,32 @@ def test_readings_above_the_colour_scale_say_so(indoor):
         (lc,) = [c for c in fig.axes[0].collections if c.get_array() is not None]
         assert (reading.max() > lc.get_clim()[1]) == (extend == "max")
         assert lc.colorbar.extend == extend, (vmax, threshold)
+
+
+def test_with_the_candidates_each_configuration_fills_the_cells_it_sees(indoor):
+    # indoor, seed 4: configuration 7 (31.75, 10.75, east) read positive with no leak in
+    # what it sees, but the leak at (39.25, 6.69) lies in its sector, behind the corridor
+    # wall; filled as a whole sector, the false positive held a leak
+    from matplotlib.collections import PatchCollection
+
+    from gasbench.plots import FALSE_POSITIVE_HATCH, plot_trial
+
+    grid, plan, cands = indoor
+    fp = next(i for i, s in enumerate(plan.steps) if (s.x, s.y, s.heading) == (31.75, 10.75, 0))
+    tp = [0, 2]
+    conf = _outcomes(len(plan.steps), positive=[*tp, fp], false_positive=[fp], false_negative=[])
+    leak = np.array([[39.25, 6.6875]])
+    fig = plot_trial(grid, plan, conf, leak, cands=cands)
+    ax = fig.axes[0]
+    drawn = {pc.get_label(): pc for pc in ax.collections if isinstance(pc, PatchCollection)}
+    (sector,) = drawn["false positive sectors"].get_paths()
+    assert sector.contains_point(leak[0])  # the leak is in the sector ...
+    assert drawn["false positive sectors"].get_facecolor().size == 0  # outlined only
+    for label, which in (("false positive", [fp]), ("true positive", tp)):
+        seen = {tuple(cands.cells[k]) for i in which for k in cands.seen_by(plan.steps[i].candidate)}
+        centres = {tuple(np.round(p.vertices[:4].mean(axis=0), 6)) for p in drawn[label].get_paths()}
+        x, y = grid.cell_to_world(*np.array(sorted(seen)).T)
+        assert centres == set(zip(np.round(x, 6), np.round(y, 6), strict=True)), label  # ... its fill the cells seen
+    r, c = grid.world_to_cell(*leak[0])
+    assert (int(r), int(c)) not in {tuple(cands.cells[k]) for k in cands.seen_by(plan.steps[fp].candidate)}
+    assert drawn["false positive"].get_hatch() == FALSE_POSITIVE_HATCH
