@@ -215,6 +215,10 @@ def comparison_markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def _trials(n: int) -> str:
+    return f"{n} trial{'' if n == 1 else 's'}"
+
+
 def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, title: str | None = None) -> Any:
     """Bars per planner: configurations, mission time [min], planning time [s] (log),
     detection rate [%], false positives and negatives.  Returns the Figure.
@@ -267,7 +271,10 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     labels(axes[2], x, shown, ".2g", lift=5.0)  # clear of the marker
     axes[2].set_yscale("log")
     plain_log_axis(axes[2].yaxis)
-    axes[2].margins(y=0.2)
+    finite = shown[np.isfinite(shown)]
+    if len(finite):  # room for the labels above the top marker, and beside the outer ones
+        axes[2].set_ylim(finite.min() / 1.6, finite.max() * 2.4)
+    axes[2].set_xlim(-0.6, len(names) - 0.4)
     axes[2].set_title("planning time [s]", fontsize=9)
     axes[2].set_xticks(x, names, rotation=35, ha="right", fontsize=8)
     bars(axes[3], 100 * t["detection_rate"].astype(float), "detection rate [%]", ".0f")
@@ -358,7 +365,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         return 130
     md = comparison_markdown(result.table)
     seeds = result.seeds
-    header = (f"# {scenario.name}: {len(planners)} planners, {len(seeds)} trials "
+    header = (f"# {scenario.name}: {len(planners)} planners, {_trials(len(seeds))} "
               f"(seeds {seeds[0]}..{seeds[-1]}), tour {args.tour}")
     (out / "comparison.md").write_text(f"{header}\n\n{md}\n")
     save(result.table, result.trials)
@@ -367,10 +374,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         "planners": planners, "tour": args.tour, "time_limit": args.time_limit, "versions": package_versions(),
         "started": stamp,
     }, indent=1, default=str))
-    fig = plot_comparison(result.table, title=f"{scenario.name}: {len(seeds)} trials per planner")
+    fig = plot_comparison(result.table, title=f"{scenario.name}: {_trials(len(seeds))} per planner")
     fig.savefig(out / "comparison.png", dpi=150)
     plt.close(fig)
-    _out(f"Comparison ({scenario.name}, {len(seeds)} trials, seeds {seeds[0]}..{seeds[-1]})")
+    _out(f"Comparison ({scenario.name}, {_trials(len(seeds))}, seeds {seeds[0]}..{seeds[-1]})")
     _out(md)
     written = ["comparison.md", "comparison.csv", *(["trials.csv"] if len(result.trials) else []),
                "comparison.png", "run.json"]

@@ -56,6 +56,10 @@ PLANNER_STYLE = {  # paper Fig. 7 legend order and colours
     "greedy": ("greedy", "#d62728", "^"),
 }
 LOWER_BOUND_STYLE = ("lower bound (LP)", "#7f7f7f", "")
+#: Line widths and markers of Fig. 7: exact is drawn wide, hollow and beneath, so where
+#: conv-SPP finds the optimum its line still shows on top of exact's.
+_FIG7_LINE = {"exact": {"lw": 3.2, "ms": 7, "mfc": "none", "zorder": 2}}
+_FIG7_LINE_DEFAULT = {"lw": 1.4, "ms": 4, "zorder": 3}
 #: A swept ``null`` in the tables and figures ("null" and "None" would read back as NaN
 #: with pandas' ``read_csv``).
 NULL = "none"
@@ -254,7 +258,8 @@ def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = Fals
         label, color, marker = PLANNER_STYLE.get(planner, (planner, None, "x"))
         g = rows.groupby(x)[metric]
         mean, lo, hi = g.mean(), g.min(), g.max()
-        line = ax.plot(mean.index, mean.to_numpy(), marker=marker, ms=4, lw=1.4, color=color, label=label)[0]
+        line = ax.plot(mean.index, mean.to_numpy(), marker=marker, color=color, label=label,
+                       **_FIG7_LINE.get(planner, _FIG7_LINE_DEFAULT))[0]
         if metric == "time_cover_s":
             ax.fill_between(mean.index, lo.to_numpy(), hi.to_numpy(), color=line.get_color(), alpha=0.18, lw=0)
     ax.set_xlabel(_short(x) + (" (N × N cells)" if x == "map.random.n" else ""))

@@ -905,6 +905,10 @@ def test_fig7_draws_the_per_size_mean_bound_and_band_of_each_panel():
     assert lines["exact (ILP)"].get_ydata().tolist() == [5.5, 10.5]
     assert lines["greedy"].get_xdata().tolist() == [5, 10]
     assert {line.get_label(): line.get_ydata().tolist() for line in ax15.lines}["conv-SPP"] == [6.5, 11.5]
+    # where conv-SPP finds the optimum its line lies on exact's: exact is wider, hollow and beneath
+    conv, exact = lines["conv-SPP"], lines["exact (ILP)"]
+    assert exact.get_zorder() < conv.get_zorder() and exact.get_linewidth() > 2 * conv.get_linewidth()
+    assert exact.get_markerfacecolor() == "none" and exact.get_markersize() > conv.get_markersize()
     assert "1 task(s) failed" in ax30.get_title() and "failed" not in ax15.get_title()
 
     fig_b = plot_fig7(df, "map.random.n", ["sensing.radius_m"], "time_cover_s")

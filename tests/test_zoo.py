@@ -268,6 +268,26 @@ def test_cli_compare(tmp_path, capsys):
         assert (out / f).exists()
     table = pd.read_csv(out / "comparison.csv")
     assert table["planner"].tolist() == ["conv-spp", "random", "lawnmower"]
+    assert "Comparison (random-8, 1 trial, seeds 0..0)" in text  # not "1 trials"
+    assert (out / "comparison.md").read_text().startswith("# random-8: 3 planners, 1 trial (seeds 0..0)")
+
+
+def test_comparison_planning_times_leave_room_for_their_labels():
+    """The planning-time panel's value labels sit inside the axes: above the slowest
+    planner's marker and beside the outer planners' (they used to run over the frame)."""
+    t = pd.DataFrame({"planner": ["conv-spp", "greedy"], "status": ["ok", "ok"], "configurations": [31, 38],
+                      "mission_time_s": [1620.0, 1840.0], "online_mission_time_s": [np.nan, np.nan],
+                      "planning_time_s": [0.61, 0.12], "detection_rate": [1.0, 1.0],
+                      "false_positives": [6, 8], "false_negatives": [0, 0]})
+    fig = plot_comparison(t)
+    fig.canvas.draw()
+    ax = fig.axes[2]
+    frame = ax.get_window_extent()
+    texts = [c for c in ax.get_children() if hasattr(c, "get_text") and c.get_text() in ("0.61", "0.12")]
+    assert len(texts) == 2
+    for text in texts:
+        box = text.get_window_extent()
+        assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, text
 
 
 def test_cli_compare_bad_input(tmp_path, capsys):
