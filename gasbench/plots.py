@@ -246,6 +246,26 @@ def plot_execution(grid: OccupancyGrid, execution: Execution, ax: plt.Axes | Non
     return ax.figure
 
 
+def _in_step_order(configurations: pd.DataFrame, steps: list) -> pd.DataFrame:
+    """``configurations`` sorted by its ``step`` column, checked against the plan: one row
+    per step, and each row's ``candidate`` the step's (a re-sorted or filtered frame
+    would otherwise colour the wrong sectors without a word)."""
+    if len(configurations) != len(steps):
+        raise ValueError(f"configurations has {len(configurations)} rows; the plan has {len(steps)} steps")
+    if "step" in configurations.columns:
+        if sorted(configurations["step"].tolist()) != list(range(len(steps))):
+            raise ValueError("configurations' step column must number the plan's steps 0.."
+                             f"{len(steps) - 1} once each")
+        configurations = configurations.sort_values("step", kind="stable")
+    if "candidate" in configurations.columns:
+        got = configurations["candidate"].to_numpy()
+        want = np.array([st.candidate for st in steps])
+        if not np.array_equal(got, want):
+            k = int(np.flatnonzero(got != want)[0])
+            raise ValueError(f"configurations' step {k} is candidate {got[k]}, the plan's step {k} is {want[k]}")
+    return configurations
+
+
 def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, sources: np.ndarray,
                ax: plt.Axes | None = None, title: str | None = None, gas: np.ndarray | None = None,
                wind: tuple[float, float] | None = None, detected: np.ndarray | None = None,
@@ -299,6 +319,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         ax.text(cx, cy + 0.6 * length, f"wind {speed:.2f} m/s", fontsize=8, ha="center", va="bottom", zorder=7)
     radius = plan.sensing["radius_m"]
     steps = list(plan.steps)
+    configurations = _in_step_order(configurations, steps)
     # false positives are hatched as well: green and orange fills are the same grey, and
     # nearly the same colour to a protanope
     kinds = [

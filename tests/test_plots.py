@@ -81,6 +81,31 @@ def test_false_positives_differ_from_true_positives_by_more_than_hue(indoor):
     assert handles["false positive"].get_hatch() == FALSE_POSITIVE_HATCH and not handles["true positive"].get_hatch()
 
 
+def test_trial_figure_pairs_configurations_with_plan_steps_by_their_step_column(indoor):
+    from matplotlib.collections import PatchCollection
+
+    from gasbench.plots import plot_trial
+
+    grid, plan, _ = indoor
+    conf = _outcomes(len(plan.steps), positive=[0, 1, 2, 5], false_positive=[1, 5], false_negative=[3])
+    conf["candidate"] = [st.candidate for st in plan.steps]
+
+    def sectors(frame):
+        ax = plot_trial(grid, plan, frame, np.array([[10.25, 5.25]])).axes[0]
+        return {pc.get_label(): [p.vertices.round(6).tolist() for p in pc.get_paths()]
+                for pc in ax.collections if isinstance(pc, PatchCollection)}
+
+    assert sectors(conf.iloc[::-1]) == sectors(conf)  # a re-sorted frame draws the same figure
+    swapped = conf.copy()
+    swapped.loc[[0, 1], "candidate"] = swapped.loc[[1, 0], "candidate"].to_numpy()
+    with pytest.raises(ValueError, match="step 0 is candidate"):
+        plot_trial(grid, plan, swapped, np.empty((0, 2)))
+    with pytest.raises(ValueError, match="number the plan's steps"):
+        plot_trial(grid, plan, conf.assign(step=conf["step"] + 1), np.empty((0, 2)))
+    with pytest.raises(ValueError, match="rows; the plan has"):
+        plot_trial(grid, plan, conf.iloc[1:], np.empty((0, 2)))
+
+
 def test_missed_sources_are_crosses_and_run_passes_which_were_missed(indoor, tmp_path, monkeypatch):
     import pandas as pd
     from matplotlib.collections import PathCollection
