@@ -212,3 +212,25 @@ def test_with_the_candidates_each_configuration_fills_the_cells_it_sees(indoor):
     r, c = grid.world_to_cell(*leak[0])
     assert (int(r), int(c)) not in {tuple(cands.cells[k]) for k in cands.seen_by(plan.steps[fp].candidate)}
     assert drawn["false positive"].get_hatch() == FALSE_POSITIVE_HATCH
+
+
+def test_a_square_map_with_its_gas_colour_bar_fills_the_figure_height():
+    # the colour bar takes width from a square map: sized as if it had the whole width,
+    # the figure left blank bands above and below it (outdoor's trial figures)
+    from gasbench.plots import plot_trial
+    from gasbench.scenario import scenario_from_dict
+
+    s = scenario_from_dict({"name": "square", "map": {"ascii": "\n".join(["." * 20] * 20), "cell_size_m": 1.0},
+                            "sensing": {"headings": 4, "radius_m": 6.0, "fov_deg": 90.0},
+                            "motion": {"start": [0.5, 0.5, 0.0]}}, where="test")
+    res = plan_scenario(s)
+    grid, plan = res.problem.grid, res.plan
+    conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[])
+    fig = plot_trial(grid, plan, conf, np.empty((0, 2)), gas=np.full(grid.shape, 50.0))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    drawn = fig.get_tightbbox(renderer)  # [in]: everything drawn, labels included
+    blank = fig.get_size_inches()[1] - drawn.height
+    assert blank < 0.3, blank
