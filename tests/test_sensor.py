@@ -79,6 +79,7 @@ def test_detection_of_a_plume_beam() -> None:
         ({"noise_std_ppm_m": float("inf")}, "noise_std_ppm_m"),
         ({"threshold_ppm_m": "high"}, "threshold_ppm_m.*'high'"),
         ({"threshold_ppm_m": 80.0, "background_ppm_m": 100.0}, "threshold_ppm_m must be above background_ppm_m"),
+        ({"threshold_ppm_m": 100.0, "background_ppm_m": 100.0}, "threshold_ppm_m must be above background_ppm_m"),
     ],
 )
 def test_bad_parameters_raise(kwargs: dict, match: str) -> None:
@@ -94,6 +95,8 @@ def test_bad_read_input_raises() -> None:
         s.read(np.zeros(3), 0)  # type: ignore[arg-type]
     with pytest.raises(GasbenchError, match=">= 0"):
         s.read(np.array([1.0, -2.0]), np.random.default_rng(0))
+    with pytest.raises(GasbenchError, match=">= 0"):  # however small: no plume has a negative column
+        s.read(np.array([1.0, -1e-9]), np.random.default_rng(0))
     with pytest.raises(GasbenchError, match="finite"):
         s.read(np.array([np.nan]), np.random.default_rng(0))
 
