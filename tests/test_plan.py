@@ -376,6 +376,16 @@ def test_execute_refuses_poses_off_the_free_cells_and_path_jumps_before_the_miss
                                             sensing={**plan.sensing, "n_headings": 12}),
                         "steps[0].path[2]: plan path step (1, 1, 1) -> (1, 2, 1) moves along heading 1 (30°), off "
                         "the 45° lattice"),
+        # with 8 headings, a diagonal move past the corner of the wall stub (row 3, col 5)
+        "corner": (dataclasses.replace(_with_step(plan, 0, row=4, col=5, heading=1,
+                                                  path=((1, 1, 0), (1, 1, 1), (2, 2, 1), (3, 3, 1), (3, 3, 0),
+                                                        (3, 4, 0), (3, 4, 1), (4, 5, 1))),
+                                       sensing={**plan.sensing, "n_headings": 8}),
+                   "steps[0].path[7]: the diagonal move (3, 4, 1) -> (4, 5, 1) cuts the corner of a cell that is "
+                   "not free"),
+        # a half turn in one step (the pose graph turns one heading at a time)
+        "half_turn": (_with_step(plan, 0, path=((1, 1, 0), (1, 1, 2), (1, 1, 1), *s0.path[2:])),
+                      "steps[0].path[1]: plan path jumps from heading 0 to 2 at cell (1, 1)"),
         "empty": (_with_step(plan, 2, path=()), "steps[2].path is empty"),
         # the candidate of another cell with the same heading (Plan.load only checks the heading)
         "candidate": (_with_step(plan, 0, candidate=s0.candidate + 4), "steps[0].candidate = "
