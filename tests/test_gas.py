@@ -397,6 +397,16 @@ def test_lit_grid_matches_brute_force_visibility() -> None:
         np.testing.assert_array_equal(field.lit_grids[0], brute_force_lit(grid, sx, sy))
 
 
+def test_a_leak_inside_a_wall_cell_sees_out_of_it_and_its_cell_stays_empty() -> None:
+    # the source's own cell never blocks, and an occupied cell holds no gas, the leak's own included
+    grid = from_ascii("...#...\n...#...\n...#...", cell_size=1.0)
+    field = PlumeField([Source(3.5, 1.5, 0.0, 1.0)], Wind(1.0), "D", sigma0=0.3, occlusion=grid)
+    lit = field.lit_grids[0]
+    assert lit[:, :3].any() and lit[:, 4:].any() and not lit[grid.occupied].any()
+    inside, east = field.concentration(np.array([[3.5, 1.5, 0.0], [4.5, 1.5, 0.0]]))
+    assert inside == 0.0 and east > 0.0
+
+
 def test_diagonal_wall_touching_at_corners_blocks() -> None:
     grid = from_ascii(
         """
