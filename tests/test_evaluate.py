@@ -43,6 +43,12 @@ def test_execution_follows_the_plan(rooms):
         a = execute(res.plan, world, field, sensor_of(s), np.random.default_rng(1), math.radians(2))
         b = execute(res.plan, world, field, sensor_of(s), np.random.default_rng(1), math.radians(2))
     assert a.mission_time_s == pytest.approx(res.plan.mission_time_s)
+    # each configuration's sweep starts on arrival and its beams spread over the sensing time
+    ts = res.plan.sensing["sensing_time_s"]
+    assert a.configurations["arrival_s"].to_numpy() == pytest.approx([st.arrival_s for st in res.plan.steps])
+    for i, arrival in enumerate(a.configurations["arrival_s"]):
+        times = a.beams["time_s"][a.beams["step"] == i]
+        assert times.min() == pytest.approx(arrival) and times.max() == pytest.approx(arrival + ts)
     assert a.configurations["step"].tolist() == list(range(len(res.plan.steps)))
     assert (a.configurations["n_beams"] == 46).all()  # 90° at 2° steps, both edges
     assert np.array_equal(a.beams["reading"], b.beams["reading"])
@@ -675,3 +681,84 @@ def test_trial_frames_are_in_trial_order_whatever_order_trials_finish_in():
     assert f.trials[["seed", "trial"]].values.tolist() == [[5, 1], [7, 3]]  # Table I's columns 1 and 3
     assert f.configurations["trial"].tolist() == [1, 1, 3, 3]
     assert list(f.trials.columns) == list(TRIAL_COLUMNS)
+
+
+def test_a_leak_is_credited_to_the_configurations_that_see_its_cell(rooms):
+    _, res = rooms
+    grid, cands, plan = res.problem.grid, res.problem.cands, res.plan
+    x, y = grid.cell_to_world(cands.cells[:, 0], cands.cells[:, 1])  # a leak in every free cell
+    leaks = [Source(float(a), float(b), 0.5, 0.1) for a, b in zip(x, y, strict=True)]
+    seen = cands.VT[[step.candidate for step in plan.steps]].toarray()  # (steps, free cells)
+    assert len({row.tobytes() for row in seen}) == len(plan.steps)  # every step sees other cells
+    np.testing.assert_array_equal(coverage_of_sources(cands, grid, plan, leaks), seen)
+
+
+def test_the_trial_generator_draws_leaks_wind_then_the_sensor_noise(rooms):
+    from gasbench.evaluate import draw_trial, trial_rng
+
+    s, res = rooms
+    with world_of(s, res.problem.grid) as world:
+        t = run_trial(s, res.plan, res.problem.cands, world, seed=5)
+    rng = trial_rng(s, 5)
+    assert draw_trial(s, res.problem.grid, 5, rng) == t.setup
+    expected = sensor_of(s).read(t.execution.beams["integral"], rng)  # the same generator, next
+    np.testing.assert_array_equal(t.execution.beams["reading"], expected)
+
+
+def test_trials_draw_from_the_scenario_ranges_in_its_units(rooms):
+    from gasbench.evaluate import draw_trial, trial_rng
+
+    s, res = rooms
+    wide = apply_overrides(s, {"gas.sources.rate_g_s": [0.1, 0.5], "gas.wind.speed_m_s": [0.2, 1.0],
+                               "gas.wind.direction_deg": [90.0, 180.0], "gas.wind.stability": ["A", "F"]})
+    setups = [draw_trial(wide, res.problem.grid, k, trial_rng(wide, k)) for k in range(30)]
+    rates = np.array([q.rate for st in setups for q in st.sources])
+    speeds = np.array([st.wind.speed for st in setups])
+    towards = np.array([st.wind.direction for st in setups])  # [rad], from degrees
+    assert 0.1 <= rates.min() and rates.max() <= 0.5 and np.ptp(rates) > 0.25
+    assert 0.2 <= speeds.min() and speeds.max() <= 1.0 and np.ptp(speeds) > 0.5
+    assert math.pi / 2 <= towards.min() and towards.max() <= math.pi and np.ptp(towards) > 1.0
+    assert {st.stability for st in setups} == {"A", "F"}
+
+
+def test_the_trial_field_takes_every_gas_setting_of_the_scenario(rooms):
+    from gasbench.evaluate import draw_trial, trial_rng
+
+    s, res = rooms
+    grid = res.problem.grid
+    sc = apply_overrides(s, {"gas.min_wind_m_s": 0.7, "gas.sigma0_m": 0.2, "gas.virtual_source": False,
+                             "gas.sigma_v_m_s": 0.3, "gas.reflect_walls": False})
+    setup = draw_trial(sc, grid, 0, trial_rng(sc, 0))
+    field = field_of(sc, grid, setup)
+    assert (field.min_wind_speed, field.sigma0, field.virtual_source, field.sigma_v) == (0.7, 0.2, False, 0.3)
+    assert field.u == 0.7 and field.occlusion is grid and not field.reflect_walls  # the wind is 0.3 m/s
+    assert field.sources == setup.sources and field.wind == setup.wind and field.stability == setup.stability
+    assert field_of(apply_overrides(sc, {"gas.line_of_sight": False}), grid, setup).occlusion is None
+
+
+def test_a_trial_row_and_its_configurations_tell_the_same_outcome(rooms):
+    s, res = rooms
+    s = apply_overrides(s, {"gas.sources.count": 2, "gas.sources.rate_g_s": [0.05, 0.3]})  # some too weak
+    threshold = s.sensor.threshold_ppm_m
+    seen = {"fp": 0, "fn": 0, "tp": 0, "two_firsts": 0}
+    with world_of(s, res.problem.grid) as world:
+        for seed in range(6):
+            t = run_trial(s, res.plan, res.problem.cands, world, seed=seed)
+            conf, row = t.configurations, t.row
+            # a configuration reads positive when its largest reading is above the threshold
+            assert (conf["positive"] == (conf["max_reading"] > threshold)).all()
+            covering = conf["sources_covered"] > 0
+            assert (conf["false_positive"] == (conf["positive"] & ~covering)).all()
+            assert (conf["false_negative"] == (~conf["positive"] & covering)).all()
+            assert row["false_positives"] == conf["false_positive"].sum()
+            assert row["false_negatives"] == conf["false_negative"].sum()
+            assert row["positives"] == conf["positive"].sum()
+            assert row["detection_rate"] == row["detected"] / row["sources"]
+            # the trial's first detection is the earliest of its leaks'
+            firsts = t.sources["first_detection_s"].dropna()
+            assert (math.isnan(row["first_detection_s"]) and firsts.empty) or row["first_detection_s"] == firsts.min()
+            seen["two_firsts"] += firsts.nunique() == 2
+            seen["fp"] += row["false_positives"]
+            seen["fn"] += row["false_negatives"]
+            seen["tp"] += int((conf["positive"] & covering).sum())
+    assert all(seen.values()), seen  # the trials had every kind of outcome
