@@ -12,7 +12,7 @@ import scipy.sparse as sp
 from gasbench.candidates import SensorGeometry, build_candidates
 from gasbench.errors import GasbenchError, InfeasibleError
 from gasbench.grid import from_ascii, random_map, three_by_three_maps
-from gasbench.motion import build_pose_graph, forward_step, step_time
+from gasbench.motion import build_pose_graph, forward_step, heading_index, step_time
 from gasbench.planners.cover import (
     ConvSPPOptions,
     CoverStatus,
@@ -637,5 +637,11 @@ def test_pose_graph_steps_and_their_times():
     assert step_time((2, 2, 0), (2, 2, 1), move_time=1.0, rotate_time=3.0) == 3.0
     assert step_time((2, 2, 1), (3, 3, 1), move_time=2.0, rotate_time=3.0) == pytest.approx(2 * math.sqrt(2))
     g = build_pose_graph(from_ascii("..\n.."), 8, 2.0, 3.0)
+    # a yaw [rad] is the nearest heading, counter-clockwise from east like the headings
+    step = 2 * math.pi / 8
+    assert [heading_index(h * step, 8) for h in range(8)] == list(range(8))
+    assert heading_index(0.6 * step, 8) == 1 and heading_index(0.4 * step, 8) == 0
+    assert heading_index(-step, 8) == 7 and heading_index(2 * math.pi - 0.1 * step, 8) == 0
+    assert heading_index(math.pi / 2, 4) == 1 and heading_index(-math.pi / 2, 4) == 3
     for a, b in ((g.node(0, 1), g.node(3, 1)), (g.node(0, 0), g.node(1, 0)), (g.node(0, 0), g.node(0, 1))):
         assert g.edge_cost(a, b) == pytest.approx(step_time(g.pose(a), g.pose(b), 2.0, 3.0))
