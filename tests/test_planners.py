@@ -163,6 +163,34 @@ def test_reductions_keep_the_optimum(weighted):
 
 
 
+def test_reductions_keep_the_optimum_of_small_problems_with_equal_rows_and_columns():
+    """Against enumeration: the reduced problem's optimum plus the fixed columns is the
+    raw optimum, and it covers every cell, where equal rows (cells seen by the same
+    candidates) and equal columns of equal cost each keep one of theirs."""
+    def cheapest(M: np.ndarray, cost: np.ndarray) -> tuple[float, tuple[int, ...]]:
+        best = (math.inf, ())
+        for k in range(M.shape[1] + 1):
+            for combo in itertools.combinations(range(M.shape[1]), k):
+                if M[:, list(combo)].any(axis=1).all() and cost[list(combo)].sum() < best[0] - 1e-9:
+                    best = (float(cost[list(combo)].sum()), combo)
+        return best
+
+    rng = np.random.default_rng(7)
+    for _ in range(150):
+        M = rng.random((5, 5)) < 0.35
+        M[np.arange(5), rng.integers(0, 5, 5)] = True  # every cell seen
+        M = np.vstack([M, M[rng.integers(0, 5, 2)]])[:, [0, 1, 2, 3, 4, *rng.integers(0, 5, 2)]]
+        cost = rng.choice([1.0, 2.0], size=M.shape[1])
+        red = reduce_cover(sp.csr_matrix(M), cost)
+        A = red.A.toarray()
+        obj, combo = cheapest(A, red.cost)
+        x = np.zeros(A.shape[1])
+        x[list(combo)] = 1
+        chosen = red.expand(x)
+        assert M[:, chosen].any(axis=1).all(), M.astype(int)
+        assert obj + red.fixed_cost == pytest.approx(cheapest(M, cost)[0]) == pytest.approx(cost[chosen].sum())
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_support_ilp_reduction_keeps_the_support_optimum(seed):
     """conv-SPP's last step reduces the support ILP before HiGHS; with the same columns
