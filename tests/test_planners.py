@@ -563,6 +563,13 @@ def test_plan_tour_keeps_a_given_tour_where_it_is_cheaper():
     assert res.plan.mission_time_s <= res.cover.info["online_mission_time_s"] == 134.0
     with pytest.raises(GasbenchError, match="a given tour must visit"):
         plan_tour(random_D(4, 0), order=[1, 0, 2, 3])
+    # a tie goes to rnn's: on symmetric costs a tour and its reverse are equally long
+    pts = np.random.default_rng(5).uniform(0, 20, size=(8, 2))
+    D = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    own = plan_tour(D)
+    reverse = [0, *own.order[1:][::-1]]
+    assert tour_cost(D, reverse) == pytest.approx(own.cost) and list(own.order) != reverse
+    assert plan_tour(D, "improved", order=reverse).order == own.order
     # beyond Held-Karp the exact ILP starts from the given tour: given the optimum and no
     # time to search, it still returns it
     D = random_D(40, 3)
@@ -608,6 +615,41 @@ def test_improve_tour_ends_at_a_local_optimum():
                 assert tour_cost(D, rest[:j] + seg + rest[j:]) >= best - 1e-9
 
 
+def test_every_pass_of_the_local_search_improves_an_asymmetric_tour():
+    """One pass is one move, and each shortens the tour it is applied to: an Or-opt move of
+    a 2-3 node segment keeps its direction, a 2-opt move counts the reversed stretch's own
+    costs (here D[i, j] and D[j, i] differ by up to 3 s)."""
+    for seed in range(3):
+        D = random_D(30, seed)
+        t = list(range(30))
+        while True:
+            nxt = improve_tour(D, t, max_passes=1)
+            assert nxt[0] == 0 and sorted(nxt) == list(range(30))
+            if nxt == t:
+                break
+            assert tour_cost(D, nxt) < tour_cost(D, t) - 1e-9
+            t = nxt
+        assert t == improve_tour(D, list(range(30)))
+
+
+def test_improve_tour_leaves_no_improving_move_on_small_tours():
+    """On small tours the moves that reach the closing leg matter most: reversing
+    everything after node 0 (2-opt to the last node) turns an asymmetric tour round."""
+    for n in (6, 8):
+        for seed in range(10):
+            D = random_D(n, seed)
+            t = improve_tour(D, list(range(n)), max_passes=10_000)  # a cap: a broken move fails
+            best = tour_cost(D, t)
+            for i in range(1, n):
+                for j in range(i + 1, n):
+                    assert tour_cost(D, t[:i] + t[i:j + 1][::-1] + t[j + 1:]) >= best - 1e-9, (n, seed, i, j)
+            for length in (1, 2, 3):
+                for i in range(1, n - length + 1):
+                    seg, rest = t[i:i + length], t[:i] + t[i + length:]
+                    for j in range(1, len(rest) + 1):
+                        assert tour_cost(D, rest[:j] + seg + rest[j:]) >= best - 1e-9, (n, seed, length, i, j)
+
+
 def test_repetitive_nearest_neighbour_tries_every_start():
     D = random_D(9, 0)
 
@@ -620,6 +662,12 @@ def test_repetitive_nearest_neighbour_tries_every_start():
 
     t = repetitive_nearest_neighbour(D)
     assert t[0] == 0 and tour_cost(D, t) == pytest.approx(min(nearest_neighbour_from(s) for s in range(9)))
+    # whole-second times tie: of equally cheap tours the one from the lowest start is kept
+    # (here start 0's; start 1's, 0 -> 2 -> 5 -> 3 -> 1 -> 4 once at 0, costs as much)
+    D = np.array([[0, 1, 1, 3, 1, 1], [2, 0, 2, 3, 1, 2], [2, 2, 0, 2, 1, 1], [2, 2, 3, 0, 3, 1],
+                  [1, 1, 2, 1, 0, 3], [3, 2, 1, 1, 2, 0]], dtype=float)
+    assert tour_cost(D, [0, 2, 5, 3, 1, 4]) == tour_cost(D, [0, 1, 4, 3, 5, 2])
+    assert repetitive_nearest_neighbour(D) == [0, 1, 4, 3, 5, 2]
 
 
 def test_pose_graph_rejects_non_finite_times():
