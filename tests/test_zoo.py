@@ -137,6 +137,25 @@ def test_lawnmower_route_is_a_boustrophedon():
     assert wide.info["order"] != select(problem, "lawnmower", lane_spacing_m=4.0, stop_spacing_m=4.0).info["order"]
 
 
+def test_lawnmower_route_on_a_tall_map_runs_along_the_columns():
+    from gasbench.scenario import scenario_from_dict
+
+    tall = "\n".join(["#######", *["#.....#"] * 12, "#######"])  # 12 x 5 free cells
+    s = scenario_from_dict({"name": "tall", "map": {"ascii": tall, "cell_size_m": 1.0},
+                            "sensing": {"headings": 4, "radius_m": 4.0, "fov_deg": 90.0},
+                            "motion": {"start": [1.5, 1.5, 0.0]}}, where="test")
+    problem = load_problem(s)
+    H = problem.graph.n_headings
+    route = lawnmower_route(problem, lane_spacing_m=2.0, stop_spacing_m=4.0)
+    # column lanes 1, 3, 5, north (up the rows) first; stops 4 m apart, the first half a
+    # spacing in, like the lanes
+    assert [problem.graph.pose(c)[:2] for c in route[::H]] == [
+        (2, 1), (6, 1), (10, 1), (10, 3), (6, 3), (2, 3), (2, 5), (6, 5), (10, 5)]
+    north, south = H // 4, 3 * H // 4  # scans start in the lane's direction, counter-clockwise
+    for k, first in zip(range(0, len(route), H), [north] * 3 + [south] * 3 + [north] * 3, strict=True):
+        assert [c % H for c in route[k:k + H]] == [(first + j) % H for j in range(H)]
+
+
 def test_exact_counts_its_conv_spp_warm_start_in_its_time():
     problem = load_problem(load_scenario("random-8"))
     cover = select(problem, "exact", time_limit=20.0)

@@ -151,10 +151,10 @@ def lawnmower_route(problem: Problem, lane_spacing_m: float | None = None,
 
     Lanes run along the longer side of the map, ``lane_spacing_m`` apart (default: the
     sensing radius r), the first half a spacing in from the edge; on every lane, in
-    alternating directions, the robot stops every ``stop_spacing_m`` (default r) on a
-    free cell — and once in every free stretch of the lane too short to hold a regular
-    stop — and scans every heading, starting with the lane direction and turning
-    counter-clockwise.  Returns candidate indices (pose-graph nodes).
+    alternating directions, the robot stops every ``stop_spacing_m`` (default r), the
+    first half a spacing in, on a free cell — and once in every free stretch of the lane
+    too short to hold a regular stop — and scans every heading, starting with the lane
+    direction and turning counter-clockwise.  Returns candidate indices (pose-graph nodes).
     """
     grid, graph = problem.grid, problem.graph
     H = graph.n_headings
