@@ -163,6 +163,15 @@ def test_exact_counts_its_conv_spp_warm_start_in_its_time():
     assert cover.timings["total"] > cover.timings["warm_start"]
     given = select(problem, "exact", time_limit=20.0, warm_start=cover.selected)
     assert "warm_start" not in given.timings
+    # stopped at once, it still has conv-SPP's cover (greedy's would be dearer here)
+    problem = load_problem(load_scenario("random-26"))
+    stopped = select(problem, "exact", time_limit=0.01)
+    assert stopped.status == CoverStatus.TIME_LIMIT
+    conv_spp = select(problem, "conv-spp")
+    assert stopped.objective <= conv_spp.objective < select(problem, "greedy").objective
+    # and a warm start of the caller's is the one it starts from
+    given = select(problem, "exact", time_limit=0.01, warm_start=conv_spp.selected)
+    assert "warm_start" not in given.timings and given.objective <= conv_spp.objective
 
 
 def test_bad_planner_input():
