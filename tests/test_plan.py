@@ -256,6 +256,8 @@ BAD_PLANS = {  # the reviewer's tampered plans (and more): change -> text the er
     "step_fov_other": (_set("steps.1.fov_rad", 0.5), "steps[1].fov_rad = 0.5 is not allowed; expected"),
     "travel_other": (_set("steps.0.travel_time_s", 500), "steps[0].travel_time_s = 500 is not allowed; expected 6 "
                      "(the time of steps[0].path [s])"),
+    "travel_off_10ms": (_set("steps.0.travel_time_s", 6.01), "steps[0].travel_time_s = 6.01 is not allowed; "
+                        "expected 6 (the time of steps[0].path [s])"),  # agree to 1e-6 s, not to a rounding
     "arrival_other": (_set("steps.1.arrival_s", 0), "steps[1].arrival_s = 0 is not allowed; expected"),
     "return_other": (_set("return_time_s", 1e6), "return_time_s = 1000000.0 is not allowed; expected"),
     "totals_other": (_set("totals.mission_time_s", 0), "totals.mission_time_s = 0 is not allowed; expected"),
