@@ -104,11 +104,21 @@ def writable_folder(path: str | os.PathLike, what: str) -> Path:
     return p
 
 
+def is_finite_number(value: object) -> bool:
+    """Whether ``value`` is a real number (not a bool) that is finite as a float; an int
+    too large for a float (``10**400``) is not, where ``math.isfinite`` would raise."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def check_time_limit(value: float | None, name: str = "time_limit") -> float | None:
     """``value`` [s] unchanged if it is None or a finite number > 0; else a GasbenchError
     naming ``name`` (HiGHS would read NaN as no limit and a negative one as almost none)."""
-    if value is not None and not (isinstance(value, numbers.Real) and not isinstance(value, bool)
-                                  and math.isfinite(value) and value > 0):
+    if value is not None and not (is_finite_number(value) and value > 0):
         raise GasbenchError(f"{name} must be a finite number of seconds > 0, got {value!r}")
     return value
 
@@ -122,6 +132,8 @@ def require_finite(name: str, value: object) -> float:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise GasbenchError(f"{name} must be a number, got {value!r}") from None
+    except OverflowError:  # an int too large for a float
+        raise GasbenchError(f"{name} must be finite, got {value!r}") from None
     if not math.isfinite(v):
         raise GasbenchError(f"{name} must be finite, got {value!r}")
     return v

@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from gasbench.errors import GasbenchError, did_you_mean, load_yaml, read_text
+from gasbench.errors import GasbenchError, did_you_mean, is_finite_number, load_yaml, read_text
 
 __all__ = [
     "SCENARIO_DIR",
@@ -404,7 +404,7 @@ def _convert(tp: Any, value: Any, where: str, key: str) -> Any:
             raise _fail(where, key, value, "a whole number")
         return value
     if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not (isinstance(value, (int, float)) and is_finite_number(value)):  # bools are not numbers
             if isinstance(value, str) and re.fullmatch(r"[+-]?\d+(\.\d*)?[eE][+-]?\d+", value.strip()):
                 # YAML 1.1 reads 1e6 as text: it wants a dot and a signed exponent
                 raise _fail(where, key, value, f"a number (write {float(value):.1e} in YAML)")

@@ -75,7 +75,14 @@ from typing import Any
 import yaml
 
 from gasbench import package_versions
-from gasbench.errors import GasbenchError, did_you_mean, load_yaml, read_text, writable_folder
+from gasbench.errors import (
+    GasbenchError,
+    did_you_mean,
+    is_finite_number,
+    load_yaml,
+    read_text,
+    writable_folder,
+)
 
 __all__ = [
     "KINDS",
@@ -156,12 +163,7 @@ class SweepSpec:
 
 def _finite(v: Any) -> bool:
     """``v`` is an int or float (not a bool) that is finite as a float."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return False
-    try:
-        return math.isfinite(v)
-    except OverflowError:  # an int too large for a float
-        return False
+    return isinstance(v, (int, float)) and is_finite_number(v)
 
 
 def _non_finite(v: Any) -> Any:

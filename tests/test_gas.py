@@ -233,6 +233,7 @@ def test_meteorological_wind_direction() -> None:
         (lambda: Source(0, float("nan"), 0, 1.0), "finite"),
         (lambda: Wind(-1.0), "speed"),
         (lambda: Wind(1.0, float("inf")), "direction"),
+        (lambda: Source(10**400, 0, 0, 1), "source x must be finite"),  # an int too large for a float
         (lambda: PlumeField([Source(0, 0, 0, 1)], Wind(1), stability="Z"), "stability"),
         (lambda: PlumeField([Source(0, 0, 0, 1)], Wind(1), sigma0=0.0), "sigma0"),
         (lambda: PlumeField([Source(0, 0, 0, 1)], Wind(1), min_wind_speed=0.0), "min_wind_speed"),

@@ -103,6 +103,7 @@ def test_exact_checks_its_time_limit_and_gap():
     c, cost = problem(5, 3, 90, seed=0)
     for kw, message in (({"time_limit": math.nan}, "time_limit must be a finite number of seconds > 0, got nan"),
                         ({"time_limit": -1.0}, "time_limit must be a finite number"),
+                        ({"time_limit": 10**400}, "time_limit must be a finite number"),  # no OverflowError
                         ({"mip_gap": 1.5}, r"mip_gap must be a number in \[0, 1\), got 1.5"),
                         ({"mip_gap": math.nan}, "mip_gap must be a number in")):
         with pytest.raises(GasbenchError, match=message):

@@ -292,6 +292,9 @@ def test_base_cannot_be_overridden_and_1e6_gets_a_hint():
         apply_overrides(sc, {"base": "indoor"})
     with pytest.raises(GasbenchError, match=r"radius_m = '1e6' is not allowed; expected a number \(write 1\.0e\+06"):
         apply_overrides(sc, {"sensing.radius_m": "1e6"})
+    # an int too large for a float (a YAML literal of 400 digits) is refused, not an OverflowError
+    with pytest.raises(GasbenchError, match=r"radius_m = 1000+ is not allowed; expected a number$"):
+        apply_overrides(sc, {"sensing.radius_m": 10**400})
 
 
 def test_a_section_given_as_a_mapping_merges_into_the_scenario():
