@@ -77,6 +77,7 @@ import yaml
 from gasbench import package_versions
 from gasbench.errors import (
     GasbenchError,
+    check_time_limit,
     did_you_mean,
     is_finite_number,
     load_yaml,
@@ -1187,8 +1188,7 @@ def _spec_for_args(args: argparse.Namespace) -> tuple[SweepSpec, Path]:
             data["grid"] = blocks
         changed = True
     for flag, value in (("--time-limit", args.time_limit), ("--timeout", args.timeout)):
-        if value is not None and not (_finite(value) and value > 0):
-            raise GasbenchError(f"{flag} {value!r} is not allowed; expected a finite number of seconds > 0")
+        check_time_limit(value, flag)  # worded as gasbench plan and compare word --time-limit
     if args.time_limit is not None:
         data["time_limit_s"], changed = args.time_limit, True
     if args.timeout is not None:

@@ -1035,10 +1035,13 @@ def test_non_finite_numbers_from_yaml_and_the_command_line_are_refused(tmp_path,
         assert main(["sweep", str(spec_path), "--dry-run"]) == 2
         err = capsys.readouterr().err
         assert f"{spec_path}: " in err and message in err
+    # a flag's message is worded as gasbench plan and compare word their --time-limit
     for flag, value in (("--timeout", "inf"), ("--timeout", "nan"), ("--time-limit", "inf"), ("--timeout", "0")):
         assert main(["sweep", str(SMOKE), "--dry-run", flag, value]) == 2
-        assert f"{flag} {float(value)!r} is not allowed; expected a finite number of seconds > 0" \
-            in capsys.readouterr().err
+        assert f"{flag} must be a finite number of seconds > 0, got {float(value)!r}" in capsys.readouterr().err
+    for command in (["plan", "random-6"], ["compare", "random-6", "--trials", "1"]):
+        assert main([*command, "--time-limit", "inf"]) == 2
+        assert "--time-limit must be a finite number of seconds > 0, got inf" in capsys.readouterr().err
 
 
 def test_a_timeout_longer_than_the_platform_timer_still_runs_the_task():
