@@ -4,7 +4,8 @@ Every error a user can cause is a :class:`GasbenchError` whose message names the
 key or value at fault and what is allowed.  The CLI prints the message as one line and
 exits non-zero; library users catch it (it is also a :class:`ValueError`).
 :func:`load_yaml` reads every YAML file the user writes (scenarios, sweep specs, map
-yaml), refusing a repeated key instead of keeping the last one silently.
+yaml, pipe runs), refusing a repeated key instead of keeping the last one silently;
+:func:`read_yaml` reads such a file and names it when it is malformed.
 """
 
 from __future__ import annotations
@@ -85,6 +86,17 @@ def read_text(path: str | os.PathLike, what: str) -> str:
     except UnicodeDecodeError as exc:
         raise GasbenchError(f"{Path(path)}: the {what} is not UTF-8 text (byte {exc.start}); "
                             "is it the right file?") from None
+
+
+def read_yaml(path: str | os.PathLike, what: str) -> Any:
+    """The YAML document of the file ``path`` (read by :func:`read_text`, parsed by
+    :func:`load_yaml`), or a :class:`GasbenchError` naming the file and the first line of
+    the parser's message when it is malformed."""
+    text = read_text(path, what)
+    try:
+        return load_yaml(text)
+    except yaml.YAMLError as exc:
+        raise GasbenchError(f"{Path(path)}: malformed YAML ({str(exc).splitlines()[0]})") from None
 
 
 def writable_folder(path: str | os.PathLike, what: str) -> Path:

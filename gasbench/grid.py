@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
-from gasbench.errors import GasbenchError, did_you_mean, load_yaml, read_bytes, read_text, require_finite
+from gasbench.errors import GasbenchError, did_you_mean, read_bytes, read_yaml, require_finite
 
 __all__ = [
     "OccupancyGrid",
@@ -314,10 +314,7 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     yaml_path = Path(yaml_path)
     if not yaml_path.exists():
         raise GasbenchError(f"map file not found: {yaml_path}")
-    try:
-        meta = load_yaml(read_text(yaml_path, "map yaml"))
-    except yaml.YAMLError as exc:
-        raise GasbenchError(f"{yaml_path}: malformed YAML ({str(exc).splitlines()[0]})") from None
+    meta = read_yaml(yaml_path, "map yaml")
     if not isinstance(meta, dict):
         raise GasbenchError(f"{yaml_path}: expected a mapping with keys image, resolution, origin")
     allowed = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}

@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from gasbench.errors import GasbenchError, did_you_mean, is_finite_number, load_yaml, read_text
+from gasbench.errors import GasbenchError, did_you_mean, is_finite_number, read_text, read_yaml
 
 __all__ = [
     "SCENARIO_DIR",
@@ -313,10 +313,7 @@ class Scenario:
             return []
         if not path.exists():
             raise GasbenchError(f"{self.path}: map.pipes file not found: {path}")
-        try:
-            data = load_yaml(read_text(path, "map.pipes file")) or {}
-        except yaml.YAMLError as exc:
-            raise GasbenchError(f"{path}: malformed YAML ({str(exc).splitlines()[0]})") from None
+        data = read_yaml(path, "map.pipes file") or {}
         pipes = data.get("pipes") if isinstance(data, dict) else None
         if not isinstance(pipes, list):
             raise GasbenchError(f"{path}: expected a key 'pipes' holding a list of polylines")
@@ -627,12 +624,9 @@ def _other_sources_dropped(base: dict, delta: dict) -> dict:
 
 
 def _read_yaml(path: Path) -> dict:
-    if not path.exists():
-        raise GasbenchError(f"scenario file not found: {path}")
-    try:
-        data = load_yaml(read_text(path, "scenario file"))
-    except yaml.YAMLError as exc:
-        raise GasbenchError(f"{path}: malformed YAML ({str(exc).splitlines()[0]})") from None
+    """A scenario file's mapping; read_yaml names the file if it is missing ("scenario file
+    not found: PATH"), a folder, unreadable, not UTF-8 or malformed."""
+    data = read_yaml(path, "scenario file")
     if not isinstance(data, dict):
         raise GasbenchError(f"{path}: a scenario must be a mapping of sections (map, sensing, ...)")
     return data

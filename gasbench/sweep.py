@@ -80,8 +80,7 @@ from gasbench.errors import (
     check_time_limit,
     did_you_mean,
     is_finite_number,
-    load_yaml,
-    read_text,
+    read_yaml,
     writable_folder,
 )
 
@@ -328,11 +327,7 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a sweep spec YAML."""
     p = Path(path)
-    text = read_text(p, "sweep spec")  # names the file: missing, a folder, unreadable, not UTF-8
-    try:
-        data = load_yaml(text)
-    except yaml.YAMLError as exc:
-        raise GasbenchError(f"{p}: malformed YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(p, "sweep spec")  # names the file: missing, a folder, unreadable, not UTF-8, malformed
     return spec_from_dict(data, where=str(p), path=str(p.resolve()))
 
 

@@ -342,3 +342,17 @@ def test_map_errors_name_the_file_and_the_key(tmp_path):
     full = apply_overrides(load_scenario("random"), {"map.random.n": 12, "map.random.obstacle_fraction": 0.6})
     with pytest.raises(GasbenchError, match=r"random\.yaml: map\.random: no connected random 12x12 map"):
         full.load_grid()
+
+
+def test_every_yaml_file_a_user_writes_words_a_malformed_one_alike(tmp_path):
+    """Scenario, pipe runs, ROS map yaml and sweep spec are read by errors.read_yaml: one
+    message naming the file and the parser's first line (a duplicate key included)."""
+    from gasbench.grid import load_ros_map
+    from gasbench.sweep import load_spec
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: 1\na: 2\n")
+    sc = load_scenario(write(tmp_path, "map: {ascii: '...', pipes: bad.yaml}\n"))
+    for read in (lambda: load_scenario(bad), sc.load_pipes, lambda: load_ros_map(bad), lambda: load_spec(bad)):
+        with pytest.raises(GasbenchError, match=rf"^{bad}: malformed YAML \(duplicate key 'a' \(line 2\)\)$"):
+            read()
