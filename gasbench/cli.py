@@ -628,12 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_cli(sub, _COMMANDS)
     from gasbench.compare import register_cli
     register_cli(sub, _COMMANDS)
-    for extra in _EXTRA_PARSERS:
-        extra(sub)
     return parser
-
-
-_EXTRA_PARSERS: list[Callable[[argparse._SubParsersAction], None]] = []
 
 
 def _reader_gone(stream: object) -> bool:
@@ -662,8 +657,9 @@ def _drop(stream: object) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 bad input, 130 interrupted, 141 the
-    reader of the output went away)."""
+    """Run the CLI; returns the exit code (0 ok, 1 some trials or sweep tasks failed
+    (``run``, ``compare``, ``sweep``: their rows are written), 2 bad input, 130
+    interrupted, 141 the reader of the output went away)."""
     try:
         return _main(argv)
     except BrokenPipeError:
