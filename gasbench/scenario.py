@@ -78,7 +78,6 @@ def _scenario_dir() -> Path:
 
 
 SCENARIO_DIR = _scenario_dir()
-STABILITY_CLASSES = ("A", "B", "C", "D", "E", "F")
 PLACEMENTS = ("near_walls", "uniform")
 
 
@@ -446,8 +445,20 @@ def valid_name(name: str) -> bool:
 
 
 def _validate(s: Scenario, where: str) -> None:
+    """Check a built scenario's values, section by section; the first bad one is a
+    :class:`GasbenchError` naming ``where``, the dotted key and what is allowed."""
     if not valid_name(s.name):
         raise _fail(where, "name", s.name, f"{NAME_RULE}; it names run folders and seeds the trials")
+    _validate_map(s, where)
+    _validate_sensing(s, where)
+    _validate_motion(s, where)
+    _validate_gas(s, where)
+    _validate_sensor(s, where)
+    _validate_trials(s, where)
+
+
+def _validate_map(s: Scenario, where: str) -> None:
+    """``map``: exactly one source, the cell size, the random map's parameters."""
     m = s.map
     given = [k for k in MAP_SOURCES if getattr(m, k) is not None]
     if len(given) != 1:
@@ -463,6 +474,11 @@ def _validate(s: Scenario, where: str) -> None:
             raise _fail(where, "map.random.obstacle_fraction", m.random.obstacle_fraction, "a number in [0, 1)")
         if m.random.seed < 0:
             raise _fail(where, "map.random.seed", m.random.seed, "a whole number >= 0")
+
+
+def _validate_sensing(s: Scenario, where: str) -> None:
+    """``sensing``: Θ, r, φ, the sweep, and the heights and ranges the pan-tilt unit can reach."""
+    m = s.map
     se = s.sensing
     if se.headings < 4 or se.headings % 4:
         raise _fail(where, "sensing.headings", se.headings,
@@ -509,6 +525,11 @@ def _validate(s: Scenario, where: str) -> None:
             raise _fail(where, key, g, f"a range >= {nearest:.3f} m: from sensing.sensor_height_m = "
                         f"{se.sensor_height_m} m the beam meets the ground no nearer within the pan-tilt unit's "
                         f"tilt limit of {math.degrees(steepest):.0f} deg")
+
+
+def _validate_motion(s: Scenario, where: str) -> None:
+    """``motion``: the step costs, and a start yaw on one of the headings."""
+    se = s.sensing
     _positive(where, "motion.move_time_s", s.motion.move_time_s)
     _positive(where, "motion.rotate_time_s", s.motion.rotate_time_s, strict=False)
     if s.motion.start is not None:
@@ -517,6 +538,13 @@ def _validate(s: Scenario, where: str) -> None:
         if abs(yaw / step - round(yaw / step)) > 1e-9:
             raise _fail(where, "motion.start", list(s.motion.start),
                         f"[x, y, yaw] with yaw one of the {se.headings} headings (a multiple of {step:g} deg)")
+
+
+def _validate_gas(s: Scenario, where: str) -> None:
+    """``gas``: the leaks, the wind ranges and classes, and the plume model's parameters."""
+    from gasbench.gas import STABILITY_CLASSES, virtual_source_distances
+
+    m = s.map
     g = s.gas
     src = g.sources
     if src.count < 1:
@@ -552,8 +580,6 @@ def _validate(s: Scenario, where: str) -> None:
     _positive(where, "gas.min_wind_m_s", g.min_wind_m_s)
     _positive(where, "gas.sigma0_m", g.sigma0_m)
     if g.virtual_source:  # the Briggs spreads must reach sigma0 somewhere downwind
-        from gasbench.gas import virtual_source_distances
-
         for cls in g.wind.stability:
             try:
                 virtual_source_distances(g.sigma0_m, cls)
@@ -564,6 +590,12 @@ def _validate(s: Scenario, where: str) -> None:
     if g.reflect_walls and not g.line_of_sight:
         raise _fail(where, "gas.reflect_walls", True, "false (or unset) with gas.line_of_sight: false, "
                     "since walls reflect gas only where they stop it")
+
+
+def _validate_sensor(s: Scenario, where: str) -> None:
+    """``sensor``: background, noise, a threshold above the background, a range no shorter than
+    ``sensing.radius_m``."""
+    se = s.sensing
     so = s.sensor
     _positive(where, "sensor.background_ppm_m", so.background_ppm_m, strict=False)
     _positive(where, "sensor.noise_std_ppm_m", so.noise_std_ppm_m, strict=False)
@@ -576,6 +608,10 @@ def _validate(s: Scenario, where: str) -> None:
     if so.max_range_m is not None and se.radius_m is not None and se.radius_m > so.max_range_m:
         raise _fail(where, "sensing.radius_m", se.radius_m,
                     f"at most sensor.max_range_m = {so.max_range_m} m (the instrument's longest usable beam)")
+
+
+def _validate_trials(s: Scenario, where: str) -> None:
+    """``trials``: count and first seed."""
     if s.trials.count < 1:
         raise _fail(where, "trials.count", s.trials.count, "a whole number >= 1")
     if s.trials.seed < 0:
