@@ -488,33 +488,47 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
         if len(trials):
             _save(files, out / "trials.csv", trials.to_csv, index=False)
         if 0 < df["task_id"].nunique() <= 6 and len(trials):
-            from gasbench.evaluate import table1
-
-            md = []
-            for tid, sub in trials.groupby("task_id", sort=False):
-                row = df[df["task_id"] == tid].iloc[0]
-                params = [_label(k, row[k]) for k in conds if pd.notna(row[k])]
-                md.append(f"## {', '.join([row['scenario'], row['planner'], *params])}, seeds {int(row['seed'])}.."
-                          f"{int(row['seed']) + int(row['n_trials']) - 1}\n\n{table1(sub.reset_index(drop=True))}\n")
+            md = _table1_sections(df, trials, conds)
             _save(files, out / "table1.md", Path.write_text, "# Table I\n\n" + "\n".join(md))
             lines += ["", *md]
     if figures:
-        if kind == "plan":
-            x = "map.random.n" if "map.random.n" in conds else next(
-                (k for k in conds if df[k].nunique() > 1 and _is_numeric(df[k].dropna().tolist())), None)
-            if x is not None:
-                # a one-at-a-time grid leaves x unset outside its block: plot x's block,
-                # panelled by the keys that are set there
-                sub = df[df[x].notna()]
-                panel_keys = [k for k in conds if k != x and sub[k].notna().any()]
-                for metric, fname in (("configurations", "fig7a_configurations.png"),
-                                      ("time_cover_s", "fig7b_time.png")):
-                    _save(files, out / fname, plot_fig7(sub, x, panel_keys, metric).savefig, dpi=dpi)
-        else:
-            for key in conds:
-                if df[key].nunique() > 1:
-                    sub = df[df[key].notna()]
-                    others = [k for k in conds if k != key and sub[k].nunique(dropna=False) > 1]
-                    fname = f"detection_{key.replace('.', '_')}.png"
-                    _save(files, out / fname, plot_detection(df, key, others).savefig, dpi=dpi)
+        _save_figures(files, out, df, kind, conds, dpi)
     return Report("\n".join(lines), files, df, summary)
+
+
+def _table1_sections(df: pd.DataFrame, trials: pd.DataFrame, conds: Sequence[str]) -> list[str]:
+    """One markdown section per task of ``trials``: a heading naming its scenario, planner,
+    swept conditions and trial seeds, then its paper Table I."""
+    from gasbench.evaluate import table1
+
+    md = []
+    for tid, sub in trials.groupby("task_id", sort=False):
+        row = df[df["task_id"] == tid].iloc[0]
+        params = [_label(k, row[k]) for k in conds if pd.notna(row[k])]
+        md.append(f"## {', '.join([row['scenario'], row['planner'], *params])}, seeds {int(row['seed'])}.."
+                  f"{int(row['seed']) + int(row['n_trials']) - 1}\n\n{table1(sub.reset_index(drop=True))}\n")
+    return md
+
+
+def _save_figures(files: list[Path], out: Path, df: pd.DataFrame, kind: str, conds: Sequence[str],
+                  dpi: int) -> None:
+    """Plan sweeps: Fig. 7(a) and (b) against the map size (else the first numeric
+    condition that varies); run sweeps: a detection figure per condition that varies."""
+    if kind == "plan":
+        x = "map.random.n" if "map.random.n" in conds else next(
+            (k for k in conds if df[k].nunique() > 1 and _is_numeric(df[k].dropna().tolist())), None)
+        if x is not None:
+            # a one-at-a-time grid leaves x unset outside its block: plot x's block,
+            # panelled by the keys that are set there
+            sub = df[df[x].notna()]
+            panel_keys = [k for k in conds if k != x and sub[k].notna().any()]
+            for metric, fname in (("configurations", "fig7a_configurations.png"),
+                                  ("time_cover_s", "fig7b_time.png")):
+                _save(files, out / fname, plot_fig7(sub, x, panel_keys, metric).savefig, dpi=dpi)
+        return
+    for key in conds:
+        if df[key].nunique() > 1:
+            sub = df[df[key].notna()]
+            others = [k for k in conds if k != key and sub[k].nunique(dropna=False) > 1]
+            fname = f"detection_{key.replace('.', '_')}.png"
+            _save(files, out / fname, plot_detection(df, key, others).savefig, dpi=dpi)
