@@ -219,9 +219,11 @@ class Scenario:
     path: str = dataclasses.field(default="", metadata={"in_files": False})
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (YAML/JSON ready); map paths made absolute."""
-        d = dataclasses.asdict(self)
-        return _plain(d)
+        """Plain nested dict (YAML/JSON ready: tuples as lists), ``path`` included.  Map
+        files (``map.ros``, ``map.pipes``) are as the scenario holds them: absolute when
+        it was loaded from a file (the loader resolves them), else as given; resolve one
+        with :meth:`resolve`."""
+        return _plain(dataclasses.asdict(self))
 
     def resolve(self, relative: str | None) -> Path | None:
         """A path from the scenario file's folder."""
@@ -344,6 +346,7 @@ class Scenario:
 
 
 def _plain(obj: Any) -> Any:
+    """``obj`` with every tuple, nested in dicts and lists, as a list."""
     if isinstance(obj, dict):
         return {k: _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -356,3 +356,14 @@ def test_every_yaml_file_a_user_writes_words_a_malformed_one_alike(tmp_path):
     for read in (lambda: load_scenario(bad), sc.load_pipes, lambda: load_ros_map(bad), lambda: load_spec(bad)):
         with pytest.raises(GasbenchError, match=rf"^{bad}: malformed YAML \(duplicate key 'a' \(line 2\)\)$"):
             read()
+
+
+def test_to_dict_keeps_map_files_as_the_scenario_holds_them(tmp_path):
+    """A loaded scenario's map files are absolute (the loader resolves them); one built
+    from a dict keeps a relative path as given, and resolve() takes it from its folder."""
+    from gasbench.scenario import scenario_from_dict
+
+    assert Path(load_scenario("indoor").to_dict()["map"]["ros"]).is_absolute()
+    sc = scenario_from_dict({"map": {"ros": "maps/x.yaml"}}, path=str(tmp_path / "s.yaml"))
+    assert sc.to_dict()["map"]["ros"] == "maps/x.yaml"
+    assert sc.resolve(sc.map.ros) == tmp_path / "maps" / "x.yaml"
