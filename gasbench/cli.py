@@ -59,14 +59,14 @@ def _add_planner_args(p: argparse.ArgumentParser, planners: Sequence[str], tours
 
 
 def _scenario_from_args(args: argparse.Namespace):
-    from gasbench.scenario import NAME_RULE, apply_overrides, load_scenario, valid_name
+    from gasbench.scenario import MAP_FILES, NAME_RULE, apply_overrides, load_scenario, valid_name
 
     if args.scenario is None and args.map is None:
         raise GasbenchError("give a scenario name or --map MAP.yaml (see `gasbench scenarios`)")
     base = load_scenario(args.scenario or "default")
     overrides: dict = {}
     settings = _parse_settings(getattr(args, "settings", []))
-    for key in ("map.ros", "map.pipes"):  # files named on the command line are where the user stands
+    for key in (f"map.{k}" for k in MAP_FILES):  # files named on the command line are where the user stands
         if isinstance(settings.get(key), str) and not Path(settings[key]).is_absolute():
             settings[key] = str(Path(settings[key]).resolve())
     if args.map is not None:

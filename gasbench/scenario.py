@@ -79,6 +79,8 @@ def _scenario_dir() -> Path:
 
 SCENARIO_DIR = _scenario_dir()
 PLACEMENTS = ("near_walls", "uniform")
+#: The ``map`` keys that name files, relative to the scenario file that names them.
+MAP_FILES = ("ros", "pipes")
 
 
 # -- spec dataclasses -----------------------------------------------------------------
@@ -699,7 +701,7 @@ def _resolve_file_dict(path: Path, seen: tuple[Path, ...] = (), bases: list[Path
     # make relative file references absolute so merges across folders stay correct
     m = data.get("map")
     if isinstance(m, dict):
-        for key in ("ros", "pipes"):
+        for key in MAP_FILES:
             if isinstance(m.get(key), str) and not Path(m[key]).is_absolute():
                 m[key] = str((path.parent / m[key]).resolve())
     base = data.pop("base", None)

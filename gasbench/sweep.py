@@ -83,6 +83,7 @@ from gasbench.errors import (
     read_yaml,
     writable_folder,
 )
+from gasbench.scenario import MAP_FILES
 
 __all__ = [
     "KINDS",
@@ -391,7 +392,7 @@ def _identity(scenario_dict: dict[str, Any], kind: str) -> dict[str, Any]:
             elif isinstance(d.get(section), dict):
                 d[section].pop(name, None)
     m = d.get("map") or {}
-    for key in ("ros", "pipes"):
+    for key in MAP_FILES:
         if isinstance(m.get(key), str):
             f = Path(m[key])
             if not f.is_absolute() and where:
@@ -422,7 +423,7 @@ def _resolve_scenario(name: str, spec: SweepSpec):
         raise GasbenchError(f"{spec.path or spec.name}: scenarios: {exc}") from None
 
 
-_FILE_KEYS = ("map.ros", "map.pipes")
+_FILE_KEYS = tuple(f"map.{key}" for key in MAP_FILES)
 
 
 def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[str, Any]:
