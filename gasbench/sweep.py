@@ -83,7 +83,7 @@ from gasbench.errors import (
     read_yaml,
     writable_folder,
 )
-from gasbench.scenario import MAP_FILES
+from gasbench.scenario import MAP_FILES, NAME_RULE, valid_name
 
 __all__ = [
     "KINDS",
@@ -315,8 +315,8 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
         if trials is not None and (isinstance(trials, bool) or not isinstance(trials, int) or trials < 1):
             raise GasbenchError(f"{where}: trials = {trials!r} is not allowed; expected a whole number >= 1")
     name = data.get("name") or (Path(path).stem if path else "sweep")
-    if not isinstance(name, str) or not name.replace("-", "").replace("_", "").replace(".", "").isalnum():
-        raise GasbenchError(f"{where}: name = {name!r}: use letters, digits, '-', '_' or '.'")
+    if not isinstance(name, str) or not valid_name(name):  # it names the sweep's folder, as a scenario's does
+        raise GasbenchError(f"{where}: name = {name!r} is not allowed; expected {NAME_RULE}")
     return SweepSpec(
         name=name, kind=kind, scenarios=tuple(scenarios), grid=_grid_blocks(where, data.get("grid")),
         planners=tuple(planners), overrides=dict(overrides), tour=tour, time_limit_s=number("time_limit_s"),

@@ -143,6 +143,9 @@ def test_cli_grid_override_replaces_the_axis_in_every_block(capsys):
     ({"time_limit_s": -1}, "time_limit_s"),
     ({"tour": "fast"}, "tour"),
     ({"scenarios": []}, "scenarios"),
+    ({"name": ".hidden"}, "name = '.hidden' is not allowed; expected a non-empty name without path separators"),
+    ({"name": "a/b"}, "name = 'a/b' is not allowed"),
+    ({"name": 3}, "name = 3 is not allowed"),
 ])
 def test_spec_errors_are_clear(change, message):
     with pytest.raises(GasbenchError, match=message):
