@@ -247,24 +247,6 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-class _Progress:
-    """A one-line progress bar with ETA on stderr."""
-
-    def __init__(self, total: int, label: str):
-        self.total, self.label, self.done, self.t0 = total, label, 0, time.perf_counter()
-
-    def step(self, note: str = "") -> None:
-        self.done += 1
-        el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
-        width = 24
-        fill = int(width * self.done / max(self.total, 1))
-        bar = "#" * fill + "-" * (width - fill)
-        end = "\n" if self.done == self.total else ""
-        print(f"\r{self.label} {self.done}/{self.total} [{bar}] {el:.1f}s, ETA {eta:.1f}s {note}   ",
-              end=end, file=sys.stderr, flush=True)
-
-
 def _write_trials(trials, out: Path) -> None:
     """trials.csv holds only what the seed determines (identical across reruns); wall
     times go to timings.csv."""
@@ -284,6 +266,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from gasbench.evaluate import run_trials, table1, trial_frames
     from gasbench.grid import save_ros_map
     from gasbench.plots import plot_summary, plot_trial
+    from gasbench.progress import Progress
 
     if args.trials is not None and args.trials < 1:
         raise GasbenchError(f"--trials must be >= 1, got {args.trials}")
@@ -330,7 +313,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         "started": stamp,
     }, indent=1, default=str))
     seeds = list(range(seed, seed + n_trials))
-    progress = _Progress(n_trials, "trials")
+    progress = Progress(n_trials, "trials")
     rows: dict[int, dict] = {}
     parts: tuple[dict, dict] = ({}, {})  # configurations, sources
 
@@ -340,7 +323,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             parts[0][int(row["seed"])], parts[1][int(row["seed"])] = conf, src
         # partial runs keep what is done, in trial order whatever order the workers finish in
         _write_trials(trial_frames(seeds, rows, *parts).trials, out)
-        progress.step(f"(seed {row['seed']}: {row['status']})")
+        progress.step(row["status"], f"(seed {row['seed']}: {row['status']})")
 
     try:
         trials, confs, sources = run_trials(scenario, plan, res.problem.grid, res.problem.cands, seeds,

@@ -83,6 +83,7 @@ from gasbench.errors import (
     read_yaml,
     writable_folder,
 )
+from gasbench.progress import Progress, hms
 from gasbench.scenario import MAP_FILES, NAME_RULE, valid_name
 
 __all__ = [
@@ -1104,39 +1105,6 @@ def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
 
 # -- command line ---------------------------------------------------------------------
 
-class _Progress:
-    """A one-line progress bar with counts and ETA on stderr."""
-
-    def __init__(self, total: int, label: str = "sweep"):
-        self.total, self.label, self.done, self.t0 = total, label, 0, time.perf_counter()
-        self.t_first: float | None = None
-        self.counts: collections.Counter[str] = collections.Counter()
-
-    def step(self, status: str) -> None:
-        """Count one finished task; the ETA uses the rate since the first result (so
-        worker start-up does not inflate it)."""
-        now = time.perf_counter()
-        self.done += 1
-        self.counts[status] += 1
-        el = now - self.t0
-        if self.t_first is None:
-            self.t_first = now
-        rate_el = (now - self.t_first) / (self.done - 1) if self.done > 1 else el
-        eta = rate_el * (self.total - self.done)
-        width = 24
-        fill = int(width * self.done / max(self.total, 1))
-        bar = "#" * fill + "-" * (width - fill)
-        bad = ", ".join(f"{self.counts[s]} {s}" for s in ("error", "timeout") if self.counts[s])
-        end = "\n" if self.done >= self.total else ""
-        print(f"\r{self.label} {self.done}/{self.total} [{bar}] {el:.0f}s, ETA {_hms(eta)}"
-              f"{f' ({bad})' if bad else ''}   ", end=end, file=sys.stderr, flush=True)
-
-
-def _hms(s: float) -> str:
-    s = round(s)
-    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else (f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s")
-
-
 def _parse_grid_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
@@ -1255,7 +1223,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if previous is None:
         meta["created"] = _now()
     command = " ".join(["gasbench", *getattr(args, "argv", [])])
-    progress: _Progress | None = None
+    progress: Progress | None = None
     summary: SweepSummary | None = None
     try:
         done_before: dict[str, str] = {}
@@ -1267,7 +1235,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         todo = min(todo, args.max_tasks) if args.max_tasks is not None else todo
         print(f"sweep {spec.name}: {n_plan} {spec.kind} task(s), {todo} to run on {name} → {out / LEDGER_NAME}",
               file=sys.stderr)
-        progress = _Progress(todo) if todo else None
+        progress = Progress(todo, "sweep") if todo else None
         summary = run_sweep(tasks, out, executor, max_inflight=window, retry_failed=args.retry_failed,
                             max_tasks=args.max_tasks, command=command, executor_name=name, meta=meta,
                             on_result=(lambda t, r: progress.step(r["status"])) if progress else None)
@@ -1280,7 +1248,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     finally:
         cleanup()
     s = summary
-    print(f"{s.done} task(s) run in {_hms(s.wall_s)} ({s.wall_s:.1f} s, {s.tasks_per_s:.2f} tasks/s): "
+    print(f"{s.done} task(s) run in {hms(s.wall_s)} ({s.wall_s:.1f} s, {s.tasks_per_s:.2f} tasks/s): "
           f"{s.ok} ok, {s.error} error, {s.timeout} timeout; {s.skipped} already done"
           + (f"; {s.retried} resubmitted after a lost worker" if s.retried else ""))
     print(f"ledger  {out / LEDGER_NAME}")
