@@ -348,9 +348,15 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
             ax.add_collection(PatchCollection(_sector_patches(sel, radius), facecolor="none", edgecolor=edge,
                                               linewidth=0.8, label=f"{label} sectors"))
             seen = np.unique(np.concatenate([cands.seen_by(s.candidate) for s in sel]))
-            cells = _cell_patches(grid, cands.cells[seen])
-            ax.add_collection(PatchCollection(cells, facecolor=to_rgba(color, 0.6 * alpha), edgecolor=edge,
-                                              linewidth=0.0, label=label, hatch=hatch))
+            if hatch is None:  # one image: thousands of cell squares take a trial figure 0.2 s to draw
+                rgba = np.zeros((*grid.shape, 4))
+                rgba[cands.cells[seen, 0], cands.cells[seen, 1]] = to_rgba(color, 0.6 * alpha)
+                ax.imshow(rgba, origin="lower", extent=grid.extent, interpolation="nearest", zorder=1,
+                          label=label)
+            else:  # the few false positives' cells as squares, which can carry the hatch
+                cells = _cell_patches(grid, cands.cells[seen])
+                ax.add_collection(PatchCollection(cells, facecolor=to_rgba(color, 0.6 * alpha), edgecolor=edge,
+                                                  linewidth=0.0, label=label, hatch=hatch))
         handles.append(plt.Rectangle((0, 0), 1, 1, fc=to_rgba(color, min(1.0, alpha + 0.3)), ec=color, hatch=hatch,
                                      label=label))
     fn = configurations["false_negative"].to_numpy()

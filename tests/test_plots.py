@@ -204,11 +204,16 @@ def test_with_the_candidates_each_configuration_fills_the_cells_it_sees(indoor):
     (sector,) = drawn["false positive sectors"].get_paths()
     assert sector.contains_point(leak[0])  # the leak is in the sector ...
     assert drawn["false positive sectors"].get_facecolor().size == 0  # outlined only
-    for label, which in (("false positive", [fp]), ("true positive", tp)):
-        seen = {tuple(cands.cells[k]) for i in which for k in cands.seen_by(plan.steps[i].candidate)}
-        centres = {tuple(np.round(p.vertices[:4].mean(axis=0), 6)) for p in drawn[label].get_paths()}
-        x, y = grid.cell_to_world(*np.array(sorted(seen)).T)
-        assert centres == set(zip(np.round(x, 6), np.round(y, 6), strict=True)), label  # ... its fill the cells seen
+    def seen_by(which):
+        return {tuple(cands.cells[k]) for i in which for k in cands.seen_by(plan.steps[i].candidate)}
+
+    centres = {tuple(np.round(p.vertices[:4].mean(axis=0), 6)) for p in drawn["false positive"].get_paths()}
+    x, y = grid.cell_to_world(*np.array(sorted(seen_by([fp]))).T)
+    assert centres == set(zip(np.round(x, 6), np.round(y, 6), strict=True))  # ... its fill the cells seen
+    (tp_fill,) = [im for im in ax.images if im.get_label() == "true positive"]  # the others as one image
+    assert tp_fill.get_extent() == list(grid.extent) and tp_fill.origin == "lower"
+    filled = np.argwhere(np.asarray(tp_fill.get_array())[..., 3] > 0)
+    assert {tuple(rc) for rc in filled} == seen_by(tp)
     r, c = grid.world_to_cell(*leak[0])
     assert (int(r), int(c)) not in {tuple(cands.cells[k]) for k in cands.seen_by(plan.steps[fp].candidate)}
     assert drawn["false positive"].get_hatch() == FALSE_POSITIVE_HATCH
