@@ -303,3 +303,18 @@ def test_the_env_reads_v_as_the_planners_do(rooms):
     env.step(0)
     assert env.unwrapped.covered.sum() == seen[0]
     env.close()
+
+
+def test_policy_helpers_before_reset_say_so(rooms):
+    env = make(rooms).unwrapped
+    for name in ("action_masks", "gains", "travel_times"):
+        with pytest.raises(GasbenchError, match=rf"call reset\(\) before {name}"):
+            getattr(env, name)()
+    with pytest.raises(GasbenchError, match="call reset"):
+        env.route_to(0)
+    for name in ("pose_node", "visited", "covered", "coverage", "mission_time_s"):
+        with pytest.raises(GasbenchError, match=f"call reset\\(\\) before {name}"):
+            getattr(env, name)
+    env.reset(seed=0)
+    assert env.action_masks().dtype == np.int8 and env.visited == [] and env.coverage == 0.0
+    env.close()

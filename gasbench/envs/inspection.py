@@ -60,7 +60,9 @@ class InspectionEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     covered and ``info["masked"]`` is ``True``.  An action that is not an integer in
     ``0 .. n-1`` (a Python or numpy integer, or a 0-d integer array; not a bool, a float
     or a list) raises :class:`~gasbench.errors.GasbenchError`; so does stepping before
-    :meth:`reset` or after the episode terminated.
+    :meth:`reset` or after the episode terminated, and asking the policy helpers
+    (:meth:`action_masks`, :meth:`gains`, :meth:`travel_times`, ``visited``, ...) before
+    the first :meth:`reset`.
 
     ## Observation Space
 
@@ -323,47 +325,61 @@ class InspectionEnv(gym.Env[dict[str, np.ndarray], np.int64]):
     # -- helpers for policies -----------------------------------------------------------
     def action_masks(self) -> np.ndarray:
         """``int8`` mask of the candidates that still add coverage (sb3-contrib convention)."""
+        self._need_reset("action_masks()")
         return (self._gain > 0).astype(np.int8)
 
     def gains(self) -> np.ndarray:
         """Number of still unseen free cells each candidate would see (the information gain)."""
+        self._need_reset("gains()")
         return self._gain.copy()
 
     def travel_times(self) -> np.ndarray:
         """Shortest travel time [s] from the current pose to every candidate pose."""
+        self._need_reset("travel_times()")
         return self._routes()[0].copy()
 
     def route_to(self, node: int) -> list[int]:
         """Pose-graph nodes of the shortest path from the current pose to ``node``."""
+        self._need_reset("route_to()")
         _, pred = self._routes()
         return self.problem.graph.path(pred, self._pose, int(node))
 
     @property
     def pose_node(self) -> int:
         """Current pose-graph node of the robot."""
+        self._need_reset("pose_node")
         return self._pose
 
     @property
     def visited(self) -> list[int]:
         """Configurations swept so far, in order."""
+        self._need_reset("visited")
         return list(self._visited)
 
     @property
     def covered(self) -> np.ndarray:
         """``(n_free,)`` bool: which free cells (free-cell index order) have been seen."""
+        self._need_reset("covered")
         return self._covered.copy()
 
     @property
     def coverage(self) -> float:
         """Fraction of free cells seen so far."""
+        self._need_reset("coverage")
         return float(self._covered.mean()) if self._covered.size else 1.0
 
     @property
     def mission_time_s(self) -> float:
         """Travel + sensing time so far [s] (with the return once the episode ended)."""
+        self._need_reset("mission_time_s")
         return self._travel + self._sensing
 
     # -- internals ----------------------------------------------------------------------
+    def _need_reset(self, what: str) -> None:
+        """The episode state exists from the first :meth:`reset` on; before it, say so."""
+        if not self._started:
+            raise GasbenchError(f"call reset() before {what}: there is no episode yet")
+
     def _routes(self) -> tuple[np.ndarray, np.ndarray]:
         if self._route is None:
             dist, pred = self.problem.graph.shortest(np.array([self._pose]))
