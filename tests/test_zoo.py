@@ -364,3 +364,72 @@ def test_compare_reports_the_coverage_of_the_plan(monkeypatch):
     cands = load_problem(s).cands
     expected = 1.0 - cands.uncovered(short["plan"].candidates).size / cands.n_free
     assert 0.0 < expected < 1.0 and t.loc[0, "coverage"] == pytest.approx(expected)
+
+
+# -- planners of one's own ------------------------------------------------------------------
+
+@pytest.fixture
+def own_planners():
+    """Registers planners for one test only."""
+    from gasbench.planners import zoo
+
+    before = dict(zoo.PLANNERS)
+    yield zoo.register_planner
+    zoo.PLANNERS.clear()
+    zoo.PLANNERS.update(before)
+
+
+def _cover_of(selected, name="mine"):
+    from gasbench.planners.cover import Cover
+
+    def planner(problem, **opts):
+        sel = np.asarray(selected(problem) if callable(selected) else selected)
+        return Cover(sel, 0.0, 0.0, CoverStatus.FEASIBLE, name, info=dict(opts))
+
+    return planner
+
+
+def test_a_registered_planner_plans_through_the_pipeline_and_the_cli(own_planners, tmp_path, capsys):
+    greedy = select(load_problem(load_scenario("random-8")), "greedy").selected
+    own_planners("my-greedy", _cover_of(greedy[::-1].copy()))  # unsorted: select sorts it
+    assert "my-greedy" in planner_names()
+    res = plan_scenario(load_scenario("random-8"), planner="my-greedy", cover_options={"k": 1})
+    assert res.cover.selected.tolist() == sorted(greedy.tolist()) and res.cover.info == {"k": 1}
+    assert main(["plan", "random-8", "--planner", "my-greedy", "--out", str(tmp_path / "p")]) == 0
+    assert "[mine, feasible]" in capsys.readouterr().out
+
+
+def test_register_planner_refuses_bad_names_and_built_ins(own_planners):
+    for bad in ("", "my planner", "-x", 3):
+        with pytest.raises(GasbenchError, match="planner name"):
+            own_planners(bad, _cover_of([0]))
+    with pytest.raises(GasbenchError, match="built in"):
+        own_planners("greedy", _cover_of([0]), replace=True)
+    with pytest.raises(GasbenchError, match="not callable"):
+        own_planners("mine", "greedy")
+    own_planners("mine", _cover_of([0]))
+    with pytest.raises(GasbenchError, match="already registered"):
+        own_planners("mine", _cover_of([1]))
+    own_planners("mine", _cover_of([1]), replace=True)
+
+
+@pytest.mark.parametrize(("selected", "message"), [
+    (np.array([0]), "free cells unseen"),
+    (np.zeros(0, dtype=np.int64), "0 configuration"),
+    (lambda p: np.concatenate([select(p, "greedy").selected, [0, 0]]), r"more than once"),
+    (np.array([-1]), "no candidate index"),
+    (lambda p: np.array([p.cands.n]), "no candidate index"),
+    (np.array([0.0, 1.0]), "integer candidate indices"),
+    (np.array([[0, 1]]), "1-d array"),
+])
+def test_select_checks_the_cover_a_planner_returns(own_planners, random_problem, selected, message):
+    own_planners("mine", _cover_of(selected))
+    with pytest.raises(GasbenchError, match=message):
+        select(random_problem, "mine")
+
+
+def test_select_refuses_what_is_no_cover(own_planners, random_problem):
+    own_planners("mine", lambda problem: problem.cands.V.shape)
+    with pytest.raises(GasbenchError, match="returned tuple; expected"):
+        select(random_problem, "mine")
+

@@ -6,13 +6,21 @@ orders them.  The cover planners of :mod:`gasbench.planners.cover` are registere
 beside the online and practitioner baselines of :mod:`gasbench.planners.online`
 (``next-best-smell``, ``lawnmower``, ``random``), so the CLI, sweeps, ``gasbench
 compare`` and tests list the same options.
+
+A planner of one's own is a function ``planner(problem, **options) -> Cover`` added with
+:func:`register_planner`; :func:`select` (hence ``plan_scenario``, ``compare`` and the
+sweeps) checks the cover it returns.  The CLI lists it once the module that registers
+it is imported, e.g. from a script that then calls :func:`gasbench.cli.main`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from gasbench.errors import GasbenchError, did_you_mean
 from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
@@ -20,7 +28,7 @@ from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
 if TYPE_CHECKING:
     from gasbench.pipeline import Problem
 
-__all__ = ["ONLINE_PLANNERS", "PLANNERS", "planner_names", "select"]
+__all__ = ["ONLINE_PLANNERS", "PLANNERS", "planner_names", "register_planner", "select"]
 
 
 def _cover_planner(name: str) -> Callable[..., Cover]:
@@ -60,17 +68,94 @@ PLANNERS.update({
     "lawnmower": _online_planner("lawnmower", "lawnmower"),
     "random": _online_planner("random", "random_cover"),
 })
+_BUILT_IN = frozenset(PLANNERS)
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 #: The planners that decide online, one configuration at a time, through the env.
 ONLINE_PLANNERS = ("next-best-smell", "lawnmower", "random")
 
 
 def planner_names() -> list[str]:
+    """The names of every registered planner, built-in ones first."""
     return list(PLANNERS)
 
 
+def register_planner(name: str, planner: Callable[..., Cover], *, replace: bool = False) -> None:
+    """Make ``planner`` selectable as ``name`` (``--planner NAME``, ``plan_scenario(planner=NAME)``,
+    ``compare``, sweep specs).
+
+    Args:
+        name: the planner's name: letters, digits, ``-``, ``_`` and ``.``, starting with
+            a letter or digit.
+        planner: ``planner(problem, **options) -> Cover``.  ``problem`` is a
+            :class:`~gasbench.pipeline.Problem`: candidate ``c`` is column ``c`` of
+            ``problem.cands.V`` (free cells x candidates) and pose-graph node ``c``, and
+            ``problem.cost[c]`` its sensing time [s].  The options are those given to
+            :func:`select` (``plan_scenario``'s ``cover_options``).  The cover's
+            ``selected`` must be distinct integer candidate indices that together see
+            every free cell; ``objective`` and ``lower_bound`` are in seconds of sensing
+            (``lower_bound`` 0 when the planner proves none).  An optional visiting
+            order goes in ``Cover.info["order"]`` (candidate indices), which the tour
+            stage then starts from.
+        replace: allow replacing a planner already registered under ``name`` (the
+            built-in ones cannot be replaced).
+
+    ``run`` and ``compare`` plan in the calling process; a sweep's worker processes plan
+    too, so register the planner at the top level of a module they import.  They import
+    the main script again (they are spawned), so a script that registers the planner and
+    then runs its work under ``if __name__ == "__main__":`` serves both.
+    """
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise GasbenchError(f"planner name {name!r}: use letters, digits, '-', '_' and '.', starting with a "
+                            "letter or digit")
+    if not callable(planner):
+        raise GasbenchError(f"planner {name!r}: {planner!r} is not callable; expected planner(problem, **options) "
+                            "-> Cover")
+    if name in _BUILT_IN:
+        raise GasbenchError(f"planner {name!r} is built in and cannot be replaced; choose another name")
+    if name in PLANNERS and not replace:
+        raise GasbenchError(f"planner {name!r} is already registered; pass replace=True to replace it")
+    PLANNERS[name] = planner
+
+
+def _checked(name: str, cover: object, problem: Problem) -> Cover:
+    """The cover planner ``name`` returned, checked: a :class:`Cover` of distinct candidate
+    indices that sees every free cell, its selection sorted."""
+    if not isinstance(cover, Cover):
+        raise GasbenchError(f"planner {name!r} returned {type(cover).__name__}; expected a "
+                            "gasbench.planners.cover.Cover")
+    sel = np.asarray(cover.selected)
+    n = problem.cands.n
+    if sel.ndim != 1 or not (sel.size == 0 or np.issubdtype(sel.dtype, np.integer)):
+        raise GasbenchError(f"planner {name!r}: Cover.selected must be a 1-d array of integer candidate indices, "
+                            f"got shape {sel.shape} of {sel.dtype}")
+    sel = sel.astype(np.int64)
+    bad = sel[(sel < 0) | (sel >= n)]
+    if bad.size:
+        raise GasbenchError(f"planner {name!r}: Cover.selected holds {int(bad[0])}, which is no candidate index "
+                            f"(0..{n - 1})")
+    unique = np.unique(sel)
+    if unique.size < sel.size:
+        twice = sorted({int(c) for c in sel if (sel == c).sum() > 1})
+        raise GasbenchError(f"planner {name!r}: Cover.selected lists candidate(s) {twice[:5]} more than once")
+    missed = problem.cands.uncovered(unique)
+    if missed.size:
+        cells = problem.cands.cells[missed[:3]].tolist()
+        where = ", ".join(f"(row {r}, col {c})" for r, c in cells)
+        raise GasbenchError(f"planner {name!r}: its {unique.size} configuration(s) leave {missed.size} of "
+                            f"{problem.cands.n_free} free cells unseen, e.g. {where}; a cover must see every free cell")
+    if not np.array_equal(np.asarray(cover.selected), unique):
+        cover = dataclasses.replace(cover, selected=unique)
+    return cover
+
+
 def select(problem: Problem, name: str, **opts: Any) -> Cover:
-    """Run planner ``name`` on ``problem``."""
+    """Run planner ``name`` on ``problem`` with ``opts``; the cover is checked (see
+    :func:`register_planner`).
+
+    Raises:
+        GasbenchError: unknown planner, or a cover that is malformed or misses free cells.
+    """
     if name not in PLANNERS:
         raise GasbenchError(f"unknown planner '{name}'{did_you_mean(name, PLANNERS)}; "
                             f"allowed: {', '.join(PLANNERS)}")
-    return PLANNERS[name](problem, **opts)
+    return _checked(name, PLANNERS[name](problem, **opts), problem)
