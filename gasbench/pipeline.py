@@ -40,6 +40,9 @@ class Problem:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class PlanningResult:
+    """What :func:`plan_scenario` returns: the problem it planned, the planner's cover,
+    the tour over it and the executable plan (``plan.mission_time_s`` [s])."""
+
     problem: Problem
     cover: Cover
     tour: Tour
@@ -149,10 +152,21 @@ def plan_scenario(
     """Plan an inspection: cover, tour and the executable plan.
 
     Args:
+        scenario: the scenario to plan (see :func:`gasbench.scenario.load_scenario`).
         planner: a planner of :mod:`gasbench.planners.zoo` (``conv-spp``, ``exact``,
-            ``greedy``, ``next-best-smell``, ``lawnmower``, ``random``).
+            ``greedy``, ``next-best-smell``, ``lawnmower``, ``random``, or one added
+            with :func:`~gasbench.planners.zoo.register_planner`).
         tour: tour method (``rnn``, ``improved``, ``exact``).
         time_limit: time limit [s] of the exact cover / exact tour solvers.
+        problem: a prebuilt :func:`load_problem` of ``scenario`` (skips building the
+            grid, candidates and pose graph).
+        cover_options: keyword options of the planner (e.g. ``{"seed": 3}`` for
+            ``random``, the :class:`~gasbench.planners.cover.ConvSPPOptions` fields for
+            ``conv-spp``).
+        grid_file: the grid file the plan names (``Plan.grid["file"]``).
+
+    Returns:
+        The problem, the cover, the tour and the plan (:class:`PlanningResult`).
     """
     from gasbench.planners import zoo
 

@@ -433,3 +433,15 @@ def test_select_refuses_what_is_no_cover(own_planners, random_problem):
     with pytest.raises(GasbenchError, match="returned tuple; expected"):
         select(random_problem, "mine")
 
+
+def test_the_readme_planner_example_plans(own_planners):
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n(.*?register_planner.*?)```", readme, re.S)
+    assert code, "README.md has no planner example"
+    exec(compile(code.group(1), "README.md", "exec"), {"__name__": "readme_example"})
+    problem = load_problem(load_scenario("random-8"))
+    cover = select(problem, "widest-first")
+    assert problem.cands.covers_all(cover.selected) and cover.planner == "widest-first"
