@@ -45,7 +45,7 @@ GAS_FLOOR_PPM = 5.0
 
 
 #: Width a colour bar beside the map takes from it [inches] (bar, ticks and label).
-SIDE_COLORBAR_IN = 1.8
+SIDE_COLORBAR_IN = 2.0
 
 
 def new_axes(grid: OccupancyGrid, width: float = 10.0, side_colorbar: bool = False) -> tuple[plt.Figure, plt.Axes]:
@@ -312,7 +312,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
         shown = np.ma.masked_where((gas < GAS_FLOOR_PPM) | grid.occupied, gas)
         im = ax.imshow(shown, origin="lower", extent=grid.extent, cmap="Blues", alpha=0.75,
                        norm=LogNorm(GAS_FLOOR_PPM, top), interpolation="nearest", zorder=3)
-        ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ above ambient at leak height [ppm]")
+        ax.figure.colorbar(im, ax=ax, shrink=0.8, pad=0.01, label="CH₄ above ambient\nat leak height [ppm]")
     if wind is not None:
         # an arrow centred in the lower left corner, with room for it in every direction
         direction, speed = wind

@@ -239,3 +239,23 @@ def test_a_square_map_with_its_gas_colour_bar_fills_the_figure_height():
     drawn = fig.get_tightbbox(renderer)  # [in]: everything drawn, labels included
     blank = fig.get_size_inches()[1] - drawn.height
     assert blank < 0.3, blank
+
+
+@pytest.mark.parametrize("title", [None, "trial 1"])
+def test_the_gas_colour_bar_label_fits_a_wide_map_figure(indoor, title):
+    # the one-line label ("... at leak height [ppm]") was longer than indoor's figure is
+    # tall; without a title its unit fell off the top of the figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from gasbench.plots import plot_trial
+
+    grid, plan, _ = indoor
+    conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[])
+    fig = plot_trial(grid, plan, conf, np.empty((0, 2)), gas=np.full(grid.shape, 50.0), title=title)
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    label = fig.axes[-1].yaxis.label
+    assert "[ppm]" in label.get_text()
+    box = label.get_window_extent(renderer)
+    assert 0 <= box.y0 and box.y1 <= fig.bbox.height, (box, fig.bbox)
+    assert box.x1 <= fig.bbox.width, (box, fig.bbox)
