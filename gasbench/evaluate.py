@@ -34,8 +34,8 @@ import math
 import threading
 import time
 import zlib
-from collections.abc import Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -46,6 +46,10 @@ from gasbench.grid import OccupancyGrid
 from gasbench.plan import Plan
 from gasbench.scenario import Scenario
 from gasbench.sensor import TDLAS
+
+if TYPE_CHECKING:
+    from gasbench.candidates import Candidates
+    from gasbench.sim.world import World
 
 __all__ = ["TrialSetup", "TrialResult", "trial_rng", "placement_cells", "idle_pipes", "draw_sources", "draw_trial",
            "draw_wind", "gas_map", "score", "run_trial", "run_trials", "trial_frames", "sensor_of", "sweep_options",
@@ -337,9 +341,18 @@ class TrialResult:
     sources: pd.DataFrame  # one row per source (SOURCE_COLUMNS)
 
 
-def run_trial(scenario: Scenario, plan: Plan, cands, world, seed: int, planner: str = "",
+def run_trial(scenario: Scenario, plan: Plan, cands: Candidates, world: World, seed: int, planner: str = "",
               places: np.ndarray | None = None) -> TrialResult:
-    """One trial: draw leaks and wind from ``seed``, execute the plan, score it."""
+    """One trial: draw leaks and wind from ``seed``, execute the plan, score it.
+
+    Args:
+        cands: the candidates the plan was made on (``PlanningResult.problem.cands``);
+            their visible sets decide which configurations cover a leak.
+        world: an open :func:`world_of` of the scenario.
+        seed: the trial seed (>= 0, see :func:`trial_rng`).
+        planner: the ``planner`` column (default: the plan's).
+        places: :func:`placement_cells` of the scenario, if already computed.
+    """
     from gasbench.sim.execute import execute
 
     t0 = time.perf_counter()
@@ -373,8 +386,8 @@ def run_trial(scenario: Scenario, plan: Plan, cands, world, seed: int, planner: 
 
 # -- many trials ------------------------------------------------------------------------
 
-def world_of(scenario: Scenario, grid: OccupancyGrid):
-    """The simulated world of a scenario (a context manager)."""
+def world_of(scenario: Scenario, grid: OccupancyGrid) -> World:
+    """The simulated world of a scenario (a context manager: ``with world_of(...) as world``)."""
     from gasbench.sim.world import World
 
     return World(grid, obstacle_height=scenario.map.obstacle_height_m,
@@ -431,9 +444,18 @@ class TrialFrames(NamedTuple):
     sources: pd.DataFrame         # one row per trial x source (SOURCE_COLUMNS)
 
 
-def run_trials(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands, seeds: Sequence[int],
-               planner: str = "", workers: int = 1, on_trial=None) -> TrialFrames:
+def run_trials(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands: Candidates, seeds: Sequence[int],
+               planner: str = "", workers: int = 1,
+               on_trial: Callable[[dict[str, object], pd.DataFrame | None, pd.DataFrame | None], None] | None = None,
+               ) -> TrialFrames:
     """Run one trial per seed; returns the trial, configuration and source frames.
+
+    Args:
+        grid, cands: the grid and candidates the plan was made on
+            (``PlanningResult.problem.grid`` and ``.cands``).
+        seeds: trial seeds (>= 0); trial *k* of the frames is ``seeds[k - 1]``.
+        planner: the frames' ``planner`` column (default: the plan's).
+        workers: worker processes (1: in this process).
 
     ``on_trial(row, configurations_or_None, sources_or_None)`` is called as each trial
     finishes (for progress and incremental saving), in the order trials finish (see
