@@ -487,13 +487,22 @@ def run_trials(scenario: Scenario, plan: Plan, grid: OccupancyGrid, cands: Candi
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
 
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                 initargs=(scenario, plan, grid, cands)) as pool:
-            futs = {pool.submit(_worker_trial, int(s), planner): int(s) for s in seeds}
-            for f in as_completed(futs):
-                take(futs[f], *f.result())
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                     initargs=(scenario, plan, grid, cands)) as pool:
+                futs = {pool.submit(_worker_trial, int(s), planner): int(s) for s in seeds}
+                for f in as_completed(futs):
+                    take(futs[f], *f.result())
+        except BrokenProcessPool:
+            left = [int(s) for s in seeds if int(s) not in rows]
+            raise GasbenchError(
+                f"a trial worker process died, {len(left)} of {len(seeds)} trial(s) unfinished (seeds "
+                f"{', '.join(map(str, left[:8]))}{', ...' if len(left) > 8 else ''}); workers are spawned and "
+                "import the main script again, so a script that runs gasbench must keep its work under "
+                "`if __name__ == \"__main__\":` (or run with workers=1 / --workers 1 to see the error)") from None
     return trial_frames(seeds, rows, confs, srcs)
 
 

@@ -762,3 +762,23 @@ def test_a_trial_row_and_its_configurations_tell_the_same_outcome(rooms):
             seen["fn"] += row["false_negatives"]
             seen["tp"] += int((conf["positive"] & covering).sum())
     assert all(seen.values()), seen  # the trials had every kind of outcome
+
+
+class _DiesWhenUnpickled:
+    """Stands in for the plan: the worker process that unpickles it exits at once."""
+
+    def __reduce__(self):
+        import os
+
+        return os._exit, (3,)
+
+
+def test_a_worker_that_dies_is_an_error_that_says_what_to_check(rooms):
+    # a script without `if __name__ == "__main__":` kills its spawned workers the same way;
+    # before, the run ended in concurrent.futures' BrokenProcessPool traceback
+    from gasbench.evaluate import run_trials
+
+    scenario, res = rooms
+    with pytest.raises(GasbenchError, match=r"worker process died, 2 of 2 trial\(s\) unfinished \(seeds 0, 1\).*"
+                                            r"__name__"):
+        run_trials(scenario, _DiesWhenUnpickled(), res.problem.grid, res.problem.cands, [0, 1], workers=2)
