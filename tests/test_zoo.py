@@ -396,7 +396,11 @@ def test_a_registered_planner_plans_through_the_pipeline_and_the_cli(own_planner
     res = plan_scenario(load_scenario("random-8"), planner="my-greedy", cover_options={"k": 1})
     assert res.cover.selected.tolist() == sorted(greedy.tolist()) and res.cover.info == {"k": 1}
     assert main(["plan", "random-8", "--planner", "my-greedy", "--out", str(tmp_path / "p")]) == 0
-    assert "[mine, feasible]" in capsys.readouterr().out
+    assert "[my-greedy, feasible]" in capsys.readouterr().out  # the name it was registered under
+    assert res.cover.planner == res.plan.planner == "my-greedy"
+    # a planner that wraps another is named after itself, not the one it wraps
+    own_planners("my-wrapper", lambda problem: select(problem, "greedy"))
+    assert plan_scenario(load_scenario("random-8"), planner="my-wrapper").plan.planner == "my-wrapper"
 
 
 def test_register_planner_refuses_bad_names_and_built_ins(own_planners):

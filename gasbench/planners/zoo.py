@@ -95,7 +95,7 @@ def register_planner(name: str, planner: Callable[..., Cover], *, replace: bool 
             every free cell; ``objective`` and ``lower_bound`` are in seconds of sensing
             (``lower_bound`` 0 when the planner proves none).  An optional visiting
             order goes in ``Cover.info["order"]`` (candidate indices), which the tour
-            stage then starts from.
+            stage then starts from.  :func:`select` sets ``Cover.planner`` to ``name``.
         replace: allow replacing a planner already registered under ``name`` (the
             built-in ones cannot be replaced).
 
@@ -119,7 +119,8 @@ def register_planner(name: str, planner: Callable[..., Cover], *, replace: bool 
 
 def _checked(name: str, cover: object, problem: Problem) -> Cover:
     """The cover planner ``name`` returned, checked: a :class:`Cover` of distinct candidate
-    indices that sees every free cell, its selection sorted."""
+    indices that sees every free cell, its selection sorted and named after ``name`` (the
+    plan, the trials and the tables then agree on who planned it)."""
     if not isinstance(cover, Cover):
         raise GasbenchError(f"planner {name!r} returned {type(cover).__name__}; expected a "
                             "gasbench.planners.cover.Cover")
@@ -143,8 +144,8 @@ def _checked(name: str, cover: object, problem: Problem) -> Cover:
         where = ", ".join(f"(row {r}, col {c})" for r, c in cells)
         raise GasbenchError(f"planner {name!r}: its {unique.size} configuration(s) leave {missed.size} of "
                             f"{problem.cands.n_free} free cells unseen, e.g. {where}; a cover must see every free cell")
-    if not np.array_equal(np.asarray(cover.selected), unique):
-        cover = dataclasses.replace(cover, selected=unique)
+    if not np.array_equal(np.asarray(cover.selected), unique) or cover.planner != name:
+        cover = dataclasses.replace(cover, selected=unique, planner=name)
     return cover
 
 
