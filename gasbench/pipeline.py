@@ -27,7 +27,19 @@ __all__ = ["PlanningResult", "Problem", "check_time_limit", "load_problem", "pla
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:
-    """Everything a planner needs: grid, candidates (with V), pose graph, start pose."""
+    """Everything a planner needs: grid, candidates (with V), pose graph, start pose.
+
+    Attributes:
+        scenario: the scenario it was built from.
+        grid: the occupancy grid (cell size [m], origin [m]).
+        cands: the candidates; candidate ``c`` is column ``c`` of ``cands.V`` (free cells
+            x candidates), free cell ``c // |Θ|`` at heading ``c % |Θ|``.
+        graph: the pose graph; its node ``c`` is candidate ``c``'s pose, and
+            ``graph.shortest(nodes)`` gives travel times [s] from those nodes.
+        start: the pose-graph node the robot starts from and returns to.
+        cost: sensing time of each candidate [s], shape ``(cands.n,)``.
+        timings: build time of each stage [s] (grid, candidates, pose_graph).
+    """
 
     scenario: Scenario
     grid: OccupancyGrid
