@@ -54,6 +54,31 @@ def test_visit_numbers_do_not_cover_each_other(indoor):
     assert 0 < moved < len(plan.steps) // 2  # only the crowded ones move
 
 
+
+def test_a_moved_visit_number_leaves_its_heading_arrow_in_view(indoor):
+    # a circle moved beside its configuration goes behind the heading first: placed ahead
+    # of it, indoor's 15 hid its own arrow, and the test above still passed
+    from matplotlib.text import Annotation
+
+    grid, plan, _ = indoor
+    fig = plot_plan(grid, plan)
+    fig.draw_without_rendering()
+    ax = fig.axes[0]
+    arrows = [t for t in ax.texts if isinstance(t, Annotation)]  # one per step, in step order
+    assert len(arrows) == len(plan.steps)
+    moved = 0
+    for k, (step, arrow) in enumerate(zip(plan.steps, arrows, strict=True), start=1):
+        centre, r, text = _circles(ax)[k]
+        if text.get_position() == (step.x, step.y):
+            continue
+        moved += 1
+        tail, head = ax.transData.transform([arrow.xyann, arrow.xy])  # [px]
+        assert np.allclose(arrow.xyann, (step.x, step.y))
+        d = head - tail
+        nearest = tail + np.clip(np.dot(centre - tail, d) / np.dot(d, d), 0.0, 1.0) * d
+        assert np.hypot(*(centre - nearest)) >= r, f"visit number {k} covers its heading arrow"
+    assert moved
+
 def _outcomes(n: int, positive: list[int], false_positive: list[int], false_negative: list[int]):
     import pandas as pd
 
