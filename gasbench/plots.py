@@ -48,16 +48,23 @@ GAS_FLOOR_PPM = 5.0
 SIDE_COLORBAR_IN = 2.0
 
 
-def new_axes(grid: OccupancyGrid, width: float = 10.0, side_colorbar: bool = False) -> tuple[plt.Figure, plt.Axes]:
+#: Height a title above the map takes [inches].
+TITLE_IN = 0.2
+
+
+def new_axes(grid: OccupancyGrid, width: float = 10.0, side_colorbar: bool = False,
+             titled: bool = False) -> tuple[plt.Figure, plt.Axes]:
     """A figure sized to the map's aspect ratio [inches], at most three widths tall (a long
     corridor is drawn narrower rather than as a metre-long figure).  With
-    ``side_colorbar`` the map is sized to the width the bar leaves it, so a square map
-    has no blank bands above and below."""
+    ``side_colorbar`` the map is sized to the width the bar leaves it, and the height
+    holds a title too if ``titled``, so neither a square nor a long map is left with
+    blank bands beside it (without the bar, the default height holds a title)."""
     rows, cols = grid.shape
     aspect = rows / max(cols, 1)
     map_width = width - (SIDE_COLORBAR_IN if side_colorbar else 0.0)
+    height = map_width * aspect + 0.8 + (TITLE_IN if titled and side_colorbar else 0.0)
     # a Figure outside pyplot: callers own it, and nothing piles up in pyplot's registry
-    fig = Figure(figsize=(width, min(max(2.5, map_width * aspect + 0.8), 3 * width)), layout="constrained")
+    fig = Figure(figsize=(width, min(max(2.5, height), 3 * width)), layout="constrained")
     ax = fig.subplots()
     return fig, ax
 
@@ -301,7 +308,7 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
     """
     made = ax is None
     if ax is None:
-        _, ax = new_axes(grid, side_colorbar=gas is not None)
+        _, ax = new_axes(grid, side_colorbar=gas is not None, titled=bool(title))
     plot_grid(grid, ax)
     if gas is not None:
         gas = np.asarray(gas, dtype=float)

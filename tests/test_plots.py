@@ -244,26 +244,30 @@ def test_with_the_candidates_each_configuration_fills_the_cells_it_sees(indoor):
     assert drawn["false positive"].get_hatch() == FALSE_POSITIVE_HATCH
 
 
-def test_a_square_map_with_its_gas_colour_bar_fills_the_figure_height():
-    # the colour bar takes width from a square map: sized as if it had the whole width,
-    # the figure left blank bands above and below it (outdoor's trial figures)
+@pytest.mark.parametrize("shape", ["square", "wide"])
+@pytest.mark.parametrize("title", [None, "trial 1 (seed 0): 4/4 detected"])
+def test_a_map_with_its_gas_colour_bar_fills_the_figure(shape, title):
+    # the colour bar takes width from the map: sized as if it had the whole width, a
+    # square map (outdoor) had blank bands above and below it; and a wide one (indoor)
+    # left one beside it when the height held no title
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     from gasbench.plots import plot_trial
     from gasbench.scenario import scenario_from_dict
 
-    s = scenario_from_dict({"name": "square", "map": {"ascii": "\n".join(["." * 20] * 20), "cell_size_m": 1.0},
+    rows, cols = (20, 20) if shape == "square" else (13, 40)
+    s = scenario_from_dict({"name": shape, "map": {"ascii": "\n".join(["." * cols] * rows), "cell_size_m": 1.0},
                             "sensing": {"headings": 4, "radius_m": 6.0, "fov_deg": 90.0},
                             "motion": {"start": [0.5, 0.5, 0.0]}}, where="test")
     res = plan_scenario(s)
     grid, plan = res.problem.grid, res.plan
     conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[])
-    fig = plot_trial(grid, plan, conf, np.empty((0, 2)), gas=np.full(grid.shape, 50.0))
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
+    fig = plot_trial(grid, plan, conf, np.empty((0, 2)), gas=np.full(grid.shape, 50.0), title=title)
     renderer = FigureCanvasAgg(fig).get_renderer()
     fig.draw(renderer)
     drawn = fig.get_tightbbox(renderer)  # [in]: everything drawn, labels included
-    blank = fig.get_size_inches()[1] - drawn.height
-    assert blank < 0.3, blank
+    width, height = fig.get_size_inches()
+    assert height - drawn.height < 0.3 and width - drawn.width < 0.3, (width - drawn.width, height - drawn.height)
 
 
 @pytest.mark.parametrize("title", [None, "trial 1"])
