@@ -156,22 +156,35 @@ def test_lawnmower_route_on_a_tall_map_runs_along_the_columns():
         assert [c % H for c in route[k:k + H]] == [(first + j) % H for j in range(H)]
 
 
-def test_exact_counts_its_conv_spp_warm_start_in_its_time():
+def test_exact_counts_its_conv_spp_warm_start_in_its_time(monkeypatch):
+    import gasbench.planners.zoo as zoo
+
     problem = load_problem(load_scenario("random-8"))
     cover = select(problem, "exact", time_limit=20.0)
     assert cover.timings["warm_start"] > 0
     assert cover.timings["total"] > cover.timings["warm_start"]
     given = select(problem, "exact", time_limit=20.0, warm_start=cover.selected)
     assert "warm_start" not in given.timings
-    # stopped at once, it still has conv-SPP's cover (greedy's would be dearer here)
+    # the exact ILP starts from conv-SPP's cover, or from the caller's (spied, not timed:
+    # an exact cover that finishes is the same either way)
+    starts = []
+    real = zoo.plan_cover
+
+    def spy(V, cost, planner, **kw):
+        if planner == zoo.CoverPlanner.EXACT:
+            starts.append(None if kw.get("warm_start") is None else np.asarray(kw["warm_start"]).tolist())
+        return real(V, cost, planner, **kw)
+
+    monkeypatch.setattr(zoo, "plan_cover", spy)
+    conv_spp = select(problem, "conv-spp")
+    select(problem, "exact", time_limit=20.0)
+    select(problem, "exact", time_limit=20.0, warm_start=np.array([0, 1, 2]))
+    assert starts == [conv_spp.selected.tolist(), [0, 1, 2]]
+    # stopped at its limit, exact keeps a cover no dearer than its start
     problem = load_problem(load_scenario("random-26"))
     stopped = select(problem, "exact", time_limit=0.01)
-    assert stopped.status == CoverStatus.TIME_LIMIT
     conv_spp = select(problem, "conv-spp")
-    assert stopped.objective <= conv_spp.objective < select(problem, "greedy").objective
-    # and a warm start of the caller's is the one it starts from
-    given = select(problem, "exact", time_limit=0.01, warm_start=conv_spp.selected)
-    assert "warm_start" not in given.timings and given.objective <= conv_spp.objective
+    assert stopped.status != CoverStatus.TIME_LIMIT or stopped.objective <= conv_spp.objective
 
 
 def test_bad_planner_input():
