@@ -103,16 +103,19 @@ def _parse_settings(items: Sequence[str]) -> dict[str, object]:
     """``--set KEY=VALUE`` pairs as dotted overrides; VALUE is a YAML scalar or list."""
     import yaml
 
+    from gasbench.errors import load_yaml
+
     out: dict[str, object] = {}
     for item in items:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
             raise GasbenchError(f"--set {item!r}: expected KEY=VALUE, e.g. --set sensing.min_range_m=0.5")
-        try:
-            out[key] = yaml.safe_load(text) if text.strip() else None
+        try:  # a mapping's repeated key is refused, as in a file
+            out[key] = load_yaml(text) if text.strip() else None
         except yaml.YAMLError as exc:
-            raise GasbenchError(f"--set {key}: value {text!r} is not valid YAML ({exc.__class__.__name__})") from None
+            why = str(exc).splitlines()[0] if "duplicate key" in str(exc) else exc.__class__.__name__
+            raise GasbenchError(f"--set {key}: value {text!r} is not valid YAML ({why})") from None
     return out
 
 

@@ -80,6 +80,7 @@ from gasbench.errors import (
     check_time_limit,
     did_you_mean,
     is_finite_number,
+    load_yaml,
     read_yaml,
     writable_folder,
 )
@@ -1112,11 +1113,12 @@ def _parse_grid_override(text: str) -> tuple[str, Any]:
     value = value.strip()
     try:
         if value.startswith(("[", "{")):
-            parsed = yaml.safe_load(value)
+            parsed = load_yaml(value)
         else:
-            parsed = [yaml.safe_load(v) for v in value.split(",")]
-    except yaml.YAMLError:
-        raise GasbenchError(f"--grid {key}: cannot read the values {value!r}") from None
+            parsed = [load_yaml(v) for v in value.split(",")]
+    except yaml.YAMLError as exc:
+        why = f" ({str(exc).splitlines()[0]})" if "duplicate key" in str(exc) else ""
+        raise GasbenchError(f"--grid {key}: cannot read the values {value!r}{why}") from None
     return key.strip(), parsed
 
 

@@ -67,7 +67,9 @@ def test_set_overrides_any_scenario_key(tmp_path, capsys):
     for bad, says in ((["--set", "sensing.min_range_m=20"], "below radius_m"),
                       (["--set", "sensing.raduis_m=5"], "did you mean 'radius_m'"),
                       (["--set", "oops"], "expected KEY=VALUE"),
-                      (["--set", "gas.sigma_v_m_s=[1"], "not valid YAML")):
+                      (["--set", "gas.sigma_v_m_s=[1"], "not valid YAML"),
+                      # a repeated key in a mapping is refused, as in a file (plain YAML keeps the last)
+                      (["--set", "sensing={radius_m: 5, radius_m: 3}"], "duplicate key 'radius_m'")):
         assert main(["plan", "random-8", *bad, "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
         assert says in err and len(err.strip().splitlines()) == 1, err

@@ -133,6 +133,12 @@ def test_cli_grid_override_replaces_the_axis_in_every_block(capsys):
     assert by_size == {(n, p): 4 for n in (3, 30) for p in ("conv-spp", "greedy", "exact")}
 
 
+def test_grid_override_refuses_a_repeated_key(capsys):
+    spec = REPO / "experiments" / "smoke.yaml"
+    assert main(["sweep", str(spec), "--dry-run", "--grid", "map.random={n: 3, n: 4}"]) == 2
+    assert "--grid map.random: cannot read the values '{n: 3, n: 4}' (duplicate key 'n'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(("change", "message"), [
     ({"kind": "plann"}, "did you mean 'plan'"),
     ({"planners": ["conv_spp"]}, "did you mean 'conv-spp'"),
