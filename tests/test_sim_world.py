@@ -313,8 +313,9 @@ def test_beams_never_hit_the_robot(world, robot):
     assert sum(r[0] in robot.body_ids for r in raw) > len(raw) // 3
 
 
-def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatch):
-    calls = []
+def _ray_batches(monkeypatch) -> list[int]:
+    """The size of each ``rayTestBatch`` call from now on, in call order."""
+    calls: list[int] = []
     original = p.rayTestBatch
 
     def counting(*args, **kwargs):
@@ -322,6 +323,11 @@ def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatc
         return original(*args, **kwargs)
 
     monkeypatch.setattr(p, "rayTestBatch", counting)
+    return calls
+
+
+def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatch):
+    calls = _ray_batches(monkeypatch)
     robot.set_pose(2.0, 1.25, 0.4)
     before = (robot.pan, robot.tilt)
     sweep = robot.sweep(center=math.radians(20), fov=math.radians(90), step=math.radians(1), max_range=4.0)
@@ -341,14 +347,7 @@ def test_sweep_90_deg_at_1_deg_is_91_beams_in_one_batch(world, robot, monkeypatc
 
 def test_an_aimed_sweep_casts_one_probe_batch_then_one_beam_batch(world, robot, monkeypatch):
     """As gasbench.sim.execute's docstring and README's *Simulation* say."""
-    calls = []
-    original = p.rayTestBatch
-
-    def counting(*args, **kwargs):
-        calls.append(len(args[0]))
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(p, "rayTestBatch", counting)
+    calls = _ray_batches(monkeypatch)
     robot.set_pose(2.0, 1.25, 0.4)
     robot.sweep(center=0.0, fov=math.radians(90), step=math.radians(1), max_range=4.0, aim_height=0.5)
     assert calls == [91, 91]
@@ -375,9 +374,7 @@ def test_a_sweep_spans_its_whole_sector_whatever_the_step(world, robot, step_deg
 
 
 def test_large_sweeps_are_split_into_batches(world, robot, monkeypatch):
-    calls = []
-    original = p.rayTestBatch
-    monkeypatch.setattr(p, "rayTestBatch", lambda *a, **k: calls.append(len(a[0])) or original(*a, **k))
+    calls = _ray_batches(monkeypatch)
     n = MAX_RAYS_PER_BATCH + 1
     sweep = robot.sweep(center=0.0, fov=math.pi, step=math.pi / (n - 1), max_range=3.0)
     assert sweep.n_beams == n
