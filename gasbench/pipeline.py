@@ -22,7 +22,8 @@ from gasbench.planners.cover import Cover
 from gasbench.planners.tour import Tour, plan_tour
 from gasbench.scenario import Scenario
 
-__all__ = ["PlanningResult", "Problem", "check_time_limit", "load_problem", "plan_scenario", "start_node"]
+__all__ = ["PlanningResult", "Problem", "check_time_limit", "load_problem", "plan_from_order", "plan_scenario",
+           "start_node"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -191,14 +192,64 @@ def plan_scenario(
         opts.setdefault("time_limit", time_limit)
     cover = zoo.select(problem, planner, **opts)
     timings["cover"] = time.perf_counter() - t0
+
+    def tour_of(D: np.ndarray, own: list[int] | None) -> Tour:
+        return plan_tour(D, tour, time_limit=time_limit if time_limit is not None else 60.0, order=own)
+
+    return _tour_and_plan(scenario, problem, cover, tour_of, timings, grid_file)
+
+
+def plan_from_order(scenario: Scenario, order: Any, problem: Problem | None = None,
+                    planner: str = "given", grid_file: str | None = None) -> PlanningResult:
+    """The plan that visits the configurations ``order`` in that order, from the start
+    pose and back to it: e.g. a Gymnasium episode's ``env.visited``, to save, execute or
+    score it as ``gasbench run`` would.
+
+    Args:
+        order: candidate indices, each once, that together see every free cell (checked
+            as a planner's cover is, see :func:`gasbench.planners.zoo.check_cover`).
+        problem: a prebuilt :func:`load_problem` of ``scenario`` (e.g. ``env.problem``).
+        planner: the name the plan and its trials carry.
+
+    Returns:
+        The plan (its tour method ``given``, travel time [s] that of the order as given)
+        with the cover and problem it was made from.
+    """
+    from gasbench.planners import zoo
+    from gasbench.planners.cover import CoverStatus
+    from gasbench.planners.tour import tour_cost
+
+    problem = problem or load_problem(scenario)
+    timings = dict(problem.timings)
+    sel = np.asarray(order)
+    if sel.ndim != 1 or not (sel.size == 0 or np.issubdtype(sel.dtype, np.integer)):
+        raise GasbenchError(f"order must be a list of integer candidate indices, got shape {sel.shape} of {sel.dtype}")
+    given = Cover(sel, 0.0, 0.0, CoverStatus.FEASIBLE, planner, info={"order": [int(c) for c in sel]})
+    cover = zoo.check_cover(planner, given, problem)  # distinct candidates that see every free cell
+    cover = dataclasses.replace(cover, objective=float(problem.cost[cover.selected].sum()))
+
+    def tour_of(D: np.ndarray, own: list[int] | None) -> Tour:
+        if own is None:  # cannot happen: the cover is the order's candidates, each once
+            raise GasbenchError("order: its candidates are not the cover's")
+        if not np.isfinite(D).all():
+            a, b = np.argwhere(~np.isfinite(D))[0]
+            raise GasbenchError(f"order: the robot cannot travel from tour node {a} to tour node {b}")
+        return Tour(tuple(own), tour_cost(D, own), "given")
+
+    return _tour_and_plan(scenario, problem, cover, tour_of, timings, grid_file)
+
+
+def _tour_and_plan(scenario: Scenario, problem: Problem, cover: Cover, tour_of: Any, timings: dict[str, float],
+                   grid_file: str | None) -> PlanningResult:
+    """The tour over ``cover`` (``tour_of(D, own_order)``, D the travel times [s] between
+    the start and the selection) and the plan along it."""
     t1 = time.perf_counter()
     tour_nodes = np.concatenate([[problem.start], cover.selected]).astype(np.int64)
     dist, pred = problem.graph.shortest(tour_nodes)
     D = dist[:, tour_nodes]
     timings["distances"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    tr = plan_tour(D, tour, time_limit=time_limit if time_limit is not None else 60.0,
-                   order=_own_order(cover, tour_nodes))
+    tr = tour_of(D, _own_order(cover, tour_nodes))
     timings["tour"] = time.perf_counter() - t2
     plan = build_plan(
         scenario=scenario.name, grid=problem.grid, cands=problem.cands, graph=problem.graph, cover=cover,

@@ -115,6 +115,40 @@ def test_plan_rollout_returns_minus_mission_time(rooms):
     env.close()
 
 
+def test_an_episode_replayed_as_a_plan_is_the_episode(rooms, tmp_path):
+    """plan_from_order(env.visited): the plan visits the episode's configurations in its
+    order, with its mission time, and run_trial scores it as the env did."""
+    from gasbench.pipeline import plan_from_order
+    from gasbench.plan import Plan
+
+    scenario, problem = rooms
+    env = make(rooms, sim=True)
+    _, info = env.reset(seed=1)
+    terminated = False
+    while not terminated:  # nearest useful configuration first: not a tour any planner makes
+        gain = env.unwrapped.gains()
+        times = np.where(gain > 0, env.unwrapped.travel_times(), np.inf)
+        _, _, terminated, _, info = env.step(int(np.argmin(times)))
+    visited = env.unwrapped.visited
+    env.close()
+    res = plan_from_order(scenario, visited, problem=problem, planner="nearest-first")
+    plan = res.plan
+    assert [int(c) for c in plan.candidates] == visited and res.tour.method == "given"
+    assert plan.mission_time_s == pytest.approx(info["mission_time_s"], rel=1e-12)
+    assert Plan.load(plan.save(tmp_path / "plan.json")).candidates.tolist() == visited
+    with world_of(scenario, problem.grid) as world:
+        row = run_trial(scenario, plan, problem.cands, world, 1).row
+    assert (row["planner"], row["sources"], row["detected"]) == ("nearest-first", info["sources"], info["detections"])
+    assert (row["false_positives"], row["false_negatives"]) == (info["false_positives"], info["false_negatives"])
+    # an order that is no cover is refused as a planner's would be
+    with pytest.raises(GasbenchError, match="more than once"):
+        plan_from_order(scenario, [*visited, visited[0]], problem=problem)
+    with pytest.raises(GasbenchError, match="free cells unseen"):
+        plan_from_order(scenario, visited[:1], problem=problem)
+    with pytest.raises(GasbenchError, match="integer"):
+        plan_from_order(scenario, [float(c) for c in visited], problem=problem)
+
+
 @pytest.mark.parametrize("scan", ["one row", "aimed raster"])
 def test_sim_rollout_matches_gasbench_run(rooms, scan):
     """Trial seed S of the env reproduces trial S of run_trial: same leaks, readings, counts,

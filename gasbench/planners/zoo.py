@@ -28,7 +28,7 @@ from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
 if TYPE_CHECKING:
     from gasbench.pipeline import Problem
 
-__all__ = ["ONLINE_PLANNERS", "PLANNERS", "planner_names", "register_planner", "select"]
+__all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "planner_names", "register_planner", "select"]
 
 
 def _cover_planner(name: str) -> Callable[..., Cover]:
@@ -117,7 +117,7 @@ def register_planner(name: str, planner: Callable[..., Cover], *, replace: bool 
     PLANNERS[name] = planner
 
 
-def _checked(name: str, cover: object, problem: Problem) -> Cover:
+def check_cover(name: str, cover: object, problem: Problem) -> Cover:
     """The cover planner ``name`` returned, checked: a :class:`Cover` of distinct candidate
     indices that sees every free cell, its selection sorted and named after ``name`` (the
     plan, the trials and the tables then agree on who planned it)."""
@@ -159,4 +159,4 @@ def select(problem: Problem, name: str, **opts: Any) -> Cover:
     if name not in PLANNERS:
         raise GasbenchError(f"unknown planner '{name}'{did_you_mean(name, PLANNERS)}; "
                             f"allowed: {', '.join(PLANNERS)}")
-    return _checked(name, PLANNERS[name](problem, **opts), problem)
+    return check_cover(name, PLANNERS[name](problem, **opts), problem)
