@@ -53,7 +53,8 @@ def _add_problem_args(p: argparse.ArgumentParser, scenario_required: bool = Fals
 
 def _add_planner_args(p: argparse.ArgumentParser, planners: Sequence[str], tours: Sequence[str]) -> None:
     p.add_argument("--planner", default="conv-spp", metavar="NAME",
-                   help=f"which configurations: {', '.join(planners)} (default conv-spp)")
+                   help=f"which configurations: {', '.join(planners)} (default conv-spp), or a planner of "
+                        "your own, FILE.py:FUNCTION or MODULE:FUNCTION")
     p.add_argument("--tour", default="improved", choices=list(tours), help="tour method (default improved)")
     p.add_argument("--time-limit", type=float, metavar="S", help="time limit of exact solvers [s]")
 

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from gasbench.errors import GasbenchError, did_you_mean
+from gasbench.errors import GasbenchError
 from gasbench.scenario import Scenario
 
 __all__ = ["COMPARE_COLUMNS", "DEFAULT_PLANNERS", "Comparison", "compare", "comparison_markdown",
@@ -72,15 +72,13 @@ class Comparison:
 
 
 def _check_planners(planners: Sequence[str]) -> list[str]:
-    from gasbench.planners.zoo import PLANNERS
+    from gasbench.planners.zoo import planner
 
     names = [str(p) for p in planners]
     if not names:
         raise GasbenchError("give at least one planner")
     for name in names:
-        if name not in PLANNERS:
-            raise GasbenchError(f"unknown planner '{name}'{did_you_mean(name, PLANNERS)}; "
-                                f"allowed: {', '.join(PLANNERS)}")
+        planner(name)  # a registered planner or a plug-in that imports
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise GasbenchError(f"planner(s) listed twice: {', '.join(dup)}")

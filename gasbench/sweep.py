@@ -231,15 +231,16 @@ def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
 
 
 def _planner_list(where: str, raw: Any) -> list[str]:
-    from gasbench.planners.zoo import planner_names
+    from gasbench.planners.zoo import planner, planner_names
 
     planners = [raw] if isinstance(raw, str) else raw
     if not isinstance(planners, list) or not planners:
         raise GasbenchError(f"{where}: planners must be a non-empty list of {', '.join(planner_names())}")
     for p in planners:
-        if p not in planner_names():
-            raise GasbenchError(f"{where}: unknown planner '{p}'{did_you_mean(str(p), planner_names())}; "
-                                f"allowed: {', '.join(planner_names())}")
+        try:
+            planner(str(p))  # a registered planner or a plug-in that imports
+        except GasbenchError as exc:
+            raise GasbenchError(f"{where}: {exc}") from None
     return planners
 
 

@@ -462,3 +462,70 @@ def test_the_readme_planner_example_plans(own_planners):
     problem = load_problem(load_scenario("random-8"))
     cover = select(problem, "widest-first")
     assert problem.cands.covers_all(cover.selected) and cover.planner == "widest-first"
+
+
+PLUGIN = '''
+import numpy as np
+from gasbench.planners.cover import Cover, CoverStatus
+
+
+def widest(problem, **options):
+    """Largest sector first, each that sees a new cell."""
+    VT = problem.cands.VT
+    seen, chosen = np.zeros(problem.cands.n_free, dtype=bool), []
+    for c in np.argsort(-np.diff(VT.indptr), kind="stable"):
+        cells = VT.indices[VT.indptr[c]:VT.indptr[c + 1]]
+        if not seen[cells].all():
+            seen[cells] = True
+            chosen.append(c)
+    sel = np.sort(np.array(chosen, dtype=np.int64))
+    return Cover(sel, float(problem.cost[sel].sum()), 0.0, CoverStatus.FEASIBLE, "widest")
+'''
+
+
+def test_a_plugin_planner_from_a_file_plans_runs_and_sweeps_in_worker_processes(tmp_path, monkeypatch, capsys):
+    """--planner FILE.py:FUNCTION needs no wrapper script: the CLI imports it, and so do
+    the sweep's spawned workers, from the name the tasks carry."""
+    import json
+
+    import gasbench.planners.zoo as zoo
+    from gasbench.sweep import load_spec
+
+    monkeypatch.setattr(zoo, "PLANNERS", dict(zoo.PLANNERS))  # the plug-in is registered in this test only
+    (tmp_path / "plug.py").write_text(PLUGIN)
+    monkeypatch.chdir(tmp_path)
+    name = "plug.py:widest"
+    assert main(["plan", "random-8", "--planner", name, "--out", "p"]) == 0
+    plan = json.loads((tmp_path / "p" / "plan.json").read_text())
+    assert plan["planner"] == name
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: plug\nkind: plan\nscenarios: [random-6, random-8]\nplanners: [greedy, 'plug.py:widest']\n")
+    assert load_spec(spec).planners == ("greedy", name)
+    assert main(["sweep", str(spec), "--out", "sw", "--workers", "2"]) == 0
+    assert main(["report", "sw"]) == 0
+    results = pd.read_csv(tmp_path / "sw" / "results.csv")
+    assert sorted(results["planner"]) == sorted(["greedy", "greedy", name, name])
+    assert (results["status"] == "ok").all()
+
+
+def test_a_plugin_planner_from_a_module_and_its_errors(tmp_path, monkeypatch):
+    import gasbench.planners.zoo as zoo
+    from gasbench.planners.zoo import planner
+
+    monkeypatch.setattr(zoo, "PLANNERS", dict(zoo.PLANNERS))  # the plug-in is registered in this test only
+    (tmp_path / "my_planners.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    res = plan_scenario(load_scenario("random-8"), planner="my_planners:widest")
+    assert res.cover.planner == "my_planners:widest" and res.problem.cands.covers_all(res.cover.selected)
+    monkeypatch.chdir(tmp_path)
+    for name, says in (("nowhere.py:widest", "file not found"),
+                       ("my_planners:nothing", "has no function 'nothing'"),
+                       ("no_such_module_x:widest", "cannot import 'no_such_module_x'"),
+                       ("greedyy", "did you mean 'greedy'"),
+                       ("my_planners:", "or a plug-in MODULE:FUNCTION")):
+        with pytest.raises(GasbenchError, match=says):
+            planner(name)
+    (tmp_path / "broken.py").write_text("raise RuntimeError('oops')\n")
+    with pytest.raises(GasbenchError, match=r"broken.py failed to import \(RuntimeError: oops\)"):
+        planner("broken.py:widest")
+    assert main(["compare", "random-8", "--planners", "greedy", "nowhere.py:f", "--out", "c"]) == 2

@@ -28,7 +28,8 @@ from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
 if TYPE_CHECKING:
     from gasbench.pipeline import Problem
 
-__all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "planner_names", "register_planner", "select"]
+__all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "planner", "planner_names", "register_planner",
+           "select"]
 
 
 def _cover_planner(name: str) -> Callable[..., Cover]:
@@ -149,14 +150,65 @@ def check_cover(name: str, cover: object, problem: Problem) -> Cover:
     return cover
 
 
+def planner(name: str) -> Callable[..., Cover]:
+    """The planner called ``name``: a registered one, or a plug-in ``MODULE:FUNCTION``
+    (an importable module, e.g. ``my_planners:widest_first``) or ``FILE.py:FUNCTION`` (a
+    file, relative to the current folder), imported and registered under that name on
+    first use.  A plug-in's name travels with sweep tasks and trials, so worker processes
+    import it the same way.
+
+    Raises:
+        GasbenchError: an unknown name (with the registered ones), or a plug-in whose
+            module, file or function cannot be found.
+    """
+    if name in PLANNERS:
+        return PLANNERS[name]
+    source, sep, attr = str(name).rpartition(":")
+    if not sep or not source or not attr.isidentifier():
+        raise GasbenchError(f"unknown planner '{name}'{did_you_mean(str(name), PLANNERS)}; allowed: "
+                            f"{', '.join(PLANNERS)}, or a plug-in MODULE:FUNCTION or FILE.py:FUNCTION")
+    module = _import_plugin(name, source)
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise GasbenchError(f"planner '{name}': {source} has no function {attr!r}")
+    PLANNERS[name] = fn
+    return fn
+
+
+def _import_plugin(name: str, source: str) -> Any:
+    import importlib
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if source.endswith(".py"):
+        path = Path(source).resolve()
+        if not path.is_file():
+            raise GasbenchError(f"planner '{name}': file not found: {path}")
+        key = "gasbench_plugin_" + re.sub(r"\W", "_", str(path))
+        if key in sys.modules:
+            return sys.modules[key]
+        spec = importlib.util.spec_from_file_location(key, path)
+        module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+        sys.modules[key] = module
+        try:
+            spec.loader.exec_module(module)  # type: ignore[union-attr]
+        except Exception as exc:
+            del sys.modules[key]
+            raise GasbenchError(f"planner '{name}': {path} failed to import ({type(exc).__name__}: {exc})") from exc
+        return module
+    try:
+        return importlib.import_module(source)
+    except ImportError as exc:
+        raise GasbenchError(f"planner '{name}': cannot import {source!r} ({exc}); put it on PYTHONPATH or give "
+                            "FILE.py:FUNCTION") from None
+
+
 def select(problem: Problem, name: str, **opts: Any) -> Cover:
-    """Run planner ``name`` on ``problem`` with ``opts``; the cover is checked (see
-    :func:`register_planner`).
+    """Run planner ``name`` (see :func:`planner`) on ``problem`` with ``opts``; the cover
+    is checked (see :func:`register_planner`).
 
     Raises:
         GasbenchError: unknown planner, or a cover that is malformed or misses free cells.
     """
-    if name not in PLANNERS:
-        raise GasbenchError(f"unknown planner '{name}'{did_you_mean(name, PLANNERS)}; "
-                            f"allowed: {', '.join(PLANNERS)}")
-    return check_cover(name, PLANNERS[name](problem, **opts), problem)
+    return check_cover(name, planner(name)(problem, **opts), problem)
