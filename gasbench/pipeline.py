@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -239,7 +240,8 @@ def plan_from_order(scenario: Scenario, order: Any, problem: Problem | None = No
     return _tour_and_plan(scenario, problem, cover, tour_of, timings, grid_file)
 
 
-def _tour_and_plan(scenario: Scenario, problem: Problem, cover: Cover, tour_of: Any, timings: dict[str, float],
+def _tour_and_plan(scenario: Scenario, problem: Problem, cover: Cover,
+                   tour_of: Callable[[np.ndarray, list[int] | None], Tour], timings: dict[str, float],
                    grid_file: str | None) -> PlanningResult:
     """The tour over ``cover`` (``tour_of(D, own_order)``, D the travel times [s] between
     the start and the selection) and the plan along it."""
