@@ -223,11 +223,10 @@ def plan_from_order(scenario: Scenario, order: Any, problem: Problem | None = No
     problem = problem or load_problem(scenario)
     timings = dict(problem.timings)
     sel = np.asarray(order)
-    if sel.ndim != 1 or not (sel.size == 0 or np.issubdtype(sel.dtype, np.integer)):
-        raise GasbenchError(f"order must be a list of integer candidate indices, got shape {sel.shape} of {sel.dtype}")
-    given = Cover(sel, 0.0, 0.0, CoverStatus.FEASIBLE, planner, info={"order": [int(c) for c in sel]})
-    cover = zoo.check_cover(planner, given, problem)  # distinct candidates that see every free cell
-    cover = dataclasses.replace(cover, objective=float(problem.cost[cover.selected].sum()))
+    # 1-d distinct integer candidates that see every free cell, as a planner's cover must be
+    cover = zoo.check_cover(planner, Cover(sel, 0.0, 0.0, CoverStatus.FEASIBLE, planner), problem)
+    cover = dataclasses.replace(cover, objective=float(problem.cost[cover.selected].sum()),
+                                info={"order": [int(c) for c in sel]})
 
     def tour_of(D: np.ndarray, own: list[int] | None) -> Tour:
         if own is None:  # cannot happen: the cover is the order's candidates, each once
