@@ -981,115 +981,170 @@ def run_sweep(
                       on_result, command, executor_name, meta)
 
 
+def _prepare_ledger(ledger: Ledger, tasks: Sequence[Task], meta: Mapping[str, Any] | None) -> None:
+    """Check the ledger can take these tasks and write what the report reads: these
+    tasks' rows (not earlier specs'), their swept keys, their kind, and ``meta``."""
+    _check_schema(ledger)
+    ledger.set_meta("task_schema", TASK_SCHEMA)
+    ledger.set_meta("task_ids", sorted(t.id for t in tasks))
+    ledger.set_meta("swept", list(dict.fromkeys(k for t in tasks for k in t.params)))
+    ledger.set_meta("tasks", len(tasks))
+    if tasks:
+        ledger.set_meta("kind", tasks[0].kind)
+    ledger.close_stale_sessions()
+    for k, v in (meta or {}).items():
+        ledger.set_meta(k, v)
+
+
+def _tasks_to_run(tasks: Sequence[Task], recorded: Mapping[str, str], retry_failed: bool,
+                  max_tasks: int | None) -> tuple[collections.deque[Task], int]:
+    """The tasks this session runs, in order, and how many are skipped as recorded.
+
+    ``recorded``: task id → status already in the ledger; an ``ok`` row is always
+    skipped, a failed one unless ``retry_failed``.  ``max_tasks`` caps the run list (the
+    tasks it leaves out are not counted as skipped)."""
+    skip = {tid for tid, st in recorded.items() if st == "ok" or not retry_failed}
+    todo = collections.deque(t for t in tasks if t.id not in skip)
+    if max_tasks is None:
+        return todo, len(tasks) - len(todo)
+    return collections.deque(itertools.islice(todo, max_tasks)), sum(t.id in skip for t in tasks)
+
+
+class _Dispatch:
+    """The tasks of one driver session in motion: queued (``todo``), submitted and not
+    finished (``inflight``), and the worker-loss bookkeeping between them.  Every row it
+    takes is committed to the ledger at once and counted in ``summary``."""
+
+    def __init__(self, ledger: Ledger, session: int, summary: SweepSummary, todo: collections.deque[Task],
+                 max_attempts: int, on_result: Callable[[Task, dict[str, Any]], None] | None):
+        self.ledger, self.session, self.summary = ledger, session, summary
+        self.todo = todo
+        self.max_attempts, self.on_result = max_attempts, on_result
+        self.inflight: dict[cf.Future, Task] = {}
+        self.attempts: collections.Counter[str] = collections.Counter()
+        # Tasks lost together when a pool broke: any of them may have broken it, so none
+        # is charged an attempt; they rerun one at a time until each settles alone.
+        self.suspects: set[str] = set()
+
+    def busy(self) -> bool:
+        """Whether any task is still queued or in flight."""
+        return bool(self.todo or self.inflight)
+
+    def take(self, task: Task, row: dict[str, Any]) -> None:
+        """Commit a finished task's row, count it and tell ``on_result``."""
+        self.suspects.discard(task.id)
+        self.ledger.record(task, row, self.attempts[task.id] + 1, self.session)
+        self.summary.done += 1
+        setattr(self.summary, row["status"], getattr(self.summary, row["status"]) + 1)
+        self.summary.busy_s += float(row.get("duration_s") or 0.0)
+        if self.on_result is not None:
+            self.on_result(task, row)
+
+    def lost(self, task: Task, exc: BaseException, charge: bool = True) -> None:
+        """A task whose worker died: queue it again at the front, or, once it has used up
+        ``max_attempts``, record it as a "worker lost" error.  ``charge=False``: it was lost
+        with others (a suspect), so the attempt does not count."""
+        if not charge:
+            self.suspects.add(task.id)
+            self.summary.retried += 1
+            self.todo.appendleft(task)
+            return
+        self.attempts[task.id] += 1
+        if self.attempts[task.id] < self.max_attempts:
+            self.summary.retried += 1
+            self.todo.appendleft(task)
+        else:
+            self.attempts[task.id] -= 1  # take() adds one back
+            self.take(task, _lost_row(task, exc))
+
+    def submit(self, ex: cf.Executor | None, window: int) -> bool:
+        """Submit queued tasks until ``window`` are in flight (one while there are
+        suspects); False when the executor refused one (it is broken; the task stays queued)."""
+        while self.todo and len(self.inflight) < (1 if self.suspects else window):
+            task = self.todo.popleft()
+            try:
+                assert ex is not None
+                self.inflight[ex.submit(run_task, task)] = task
+            except (cf.BrokenExecutor, RuntimeError):
+                self.todo.appendleft(task)
+                return False
+        return True
+
+    def collect(self) -> list[tuple[Task, BaseException]]:
+        """Wait up to 0.5 s for tasks in flight and settle those that finished; return the
+        casualties of a broken pool (empty while the pool works)."""
+        casualties: list[tuple[Task, BaseException]] = []
+        if not self.inflight:
+            return casualties
+        finished, _ = cf.wait(list(self.inflight), timeout=0.5, return_when=cf.FIRST_COMPLETED)
+        for fut in finished:
+            task = self.inflight.pop(fut)
+            try:
+                row = fut.result()
+            except cf.BrokenExecutor as exc:
+                casualties.append((task, exc))
+            except Exception as exc:  # KilledWorker, CancelledError, pickling, ...
+                self.lost(task, exc)
+            else:
+                self.take(task, row)
+        return casualties
+
+    def settle_broken_pool(self, casualties: list[tuple[Task, BaseException]]) -> None:
+        """The pool is gone: settle every future it still holds, then queue its casualties
+        again (charged an attempt only when a single one could have broken the pool)."""
+        for fut in cf.as_completed(list(self.inflight)):
+            task = self.inflight.pop(fut)
+            try:
+                self.take(task, fut.result())
+            except cf.BrokenExecutor as exc:
+                casualties.append((task, exc))
+            except Exception as exc:
+                self.lost(task, exc)
+        for task, exc in casualties:  # one casualty broke the pool itself
+            self.lost(task, exc, charge=len(casualties) == 1)
+
+
+def _replace_executor(ex: cf.Executor | None, factory: Callable[[], cf.Executor] | None,
+                      queued: int) -> cf.Executor:
+    """A fresh executor from ``factory`` after ``ex`` broke (shut down first); a broken
+    executor the caller gave (no factory) ends the sweep with ``queued`` tasks not run."""
+    if factory is None:
+        raise GasbenchError(f"the executor broke; {queued} task(s) not run. "
+                            "Rerun the same command to resume.")
+    if ex is not None:
+        _shutdown(ex)
+    return factory()
+
+
 def _drive(tasks: Sequence[Task], out_dir: Path, given: cf.Executor | None,
            factory: Callable[[], cf.Executor] | None, window: int, max_attempts: int, retry_failed: bool,
            max_tasks: int | None, on_result: Callable[[Task, dict[str, Any]], None] | None, command: str,
            executor_name: str, meta: Mapping[str, Any] | None) -> SweepSummary:
-    """The driver loop of :func:`run_sweep` (holding the folder's lock)."""
+    """The driver loop of :func:`run_sweep` (holding the folder's lock): keep the window
+    full, record what finishes, replace a pool that breaks; the session row says how it ended."""
     ledger = Ledger(out_dir / LEDGER_NAME)
     t0 = time.perf_counter()
     try:
-        _check_schema(ledger)
-        ledger.set_meta("task_schema", TASK_SCHEMA)
-        # what the report reads: these tasks' rows (not earlier specs'), their swept keys
-        ledger.set_meta("task_ids", sorted(t.id for t in tasks))
-        ledger.set_meta("swept", list(dict.fromkeys(k for t in tasks for k in t.params)))
-        ledger.set_meta("tasks", len(tasks))
-        if tasks:
-            ledger.set_meta("kind", tasks[0].kind)
-        ledger.close_stale_sessions()
-        for k, v in (meta or {}).items():
-            ledger.set_meta(k, v)
-        recorded = ledger.finished()
-        skip = {tid for tid, st in recorded.items() if st == "ok" or not retry_failed}
-        todo = collections.deque(t for t in tasks if t.id not in skip)
-        if max_tasks is not None:
-            todo = collections.deque(itertools.islice(todo, max_tasks))
-        summary = SweepSummary(total=len(tasks), skipped=len(tasks) - len(todo) if max_tasks is None
-                               else sum(t.id in skip for t in tasks))
+        _prepare_ledger(ledger, tasks, meta)
+        todo, skipped = _tasks_to_run(tasks, ledger.finished(), retry_failed, max_tasks)
+        summary = SweepSummary(total=len(tasks), skipped=skipped)
         session = ledger.begin_session(command, executor_name or ("local" if given is None else "executor"),
                                        len(todo), summary.skipped)
-        attempts: collections.Counter[str] = collections.Counter()
-        inflight: dict[cf.Future, Task] = {}
+        dispatch = _Dispatch(ledger, session, summary, todo, max_attempts, on_result)
         ex: cf.Executor | None = None
         if todo:
             ex = given if given is not None else factory()
         outcome = "done"
-
-        # Tasks lost together when a pool broke: any of them may have broken it, so none
-        # is charged an attempt; they rerun one at a time until each settles alone.
-        suspects: set[str] = set()
-
-        def take(task: Task, row: dict[str, Any]) -> None:
-            suspects.discard(task.id)
-            ledger.record(task, row, attempts[task.id] + 1, session)
-            summary.done += 1
-            setattr(summary, row["status"], getattr(summary, row["status"]) + 1)
-            summary.busy_s += float(row.get("duration_s") or 0.0)
-            if on_result is not None:
-                on_result(task, row)
-
-        def lost(task: Task, exc: BaseException, charge: bool = True) -> None:
-            if not charge:
-                suspects.add(task.id)
-                summary.retried += 1
-                todo.appendleft(task)
-                return
-            attempts[task.id] += 1
-            if attempts[task.id] < max_attempts:
-                summary.retried += 1
-                todo.appendleft(task)
-            else:
-                attempts[task.id] -= 1  # take() adds one back
-                take(task, _lost_row(task, exc))
-
         try:
-            while todo or inflight:
-                broken = False
-                casualties: list[tuple[Task, BaseException]] = []
-                while todo and len(inflight) < (1 if suspects else window):
-                    task = todo.popleft()
-                    try:
-                        assert ex is not None
-                        inflight[ex.submit(run_task, task)] = task
-                    except (cf.BrokenExecutor, RuntimeError):
-                        todo.appendleft(task)
-                        broken = True
-                        break
-                if inflight:
-                    finished, _ = cf.wait(list(inflight), timeout=0.5, return_when=cf.FIRST_COMPLETED)
-                    for fut in finished:
-                        task = inflight.pop(fut)
-                        try:
-                            row = fut.result()
-                        except cf.BrokenExecutor as exc:
-                            broken = True
-                            casualties.append((task, exc))
-                        except Exception as exc:  # KilledWorker, CancelledError, pickling, ...
-                            lost(task, exc)
-                        else:
-                            take(task, row)
-                if broken:
-                    # the pool is gone: settle every future it still holds, then replace it
-                    for fut in cf.as_completed(list(inflight)):
-                        task = inflight.pop(fut)
-                        try:
-                            take(task, fut.result())
-                        except cf.BrokenExecutor as exc:
-                            casualties.append((task, exc))
-                        except Exception as exc:
-                            lost(task, exc)
-                    for task, exc in casualties:  # one casualty broke the pool itself
-                        lost(task, exc, charge=len(casualties) == 1)
-                    if factory is None:
-                        raise GasbenchError(f"the executor broke; {len(todo)} task(s) not run. "
-                                            "Rerun the same command to resume.")
-                    if ex is not None:
-                        _shutdown(ex)
-                    ex = factory()
+            while dispatch.busy():
+                refused = not dispatch.submit(ex, window)
+                casualties = dispatch.collect()
+                if refused or casualties:
+                    dispatch.settle_broken_pool(casualties)
+                    ex = _replace_executor(ex, factory, len(dispatch.todo))
         except KeyboardInterrupt:
             outcome = "interrupted"
-            for fut in inflight:
+            for fut in dispatch.inflight:
                 fut.cancel()
             raise
         except BaseException:
