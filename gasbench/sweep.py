@@ -106,7 +106,7 @@ __all__ = [
 ]
 
 KINDS = ("plan", "run")
-STATUSES = ("ok", "error", "timeout")
+STATUSES = ("ok", "error", "timeout")  # a task row's status; SweepSummary counts each
 LEDGER_NAME = "results.sqlite"
 TASK_SCHEMA = 2                      # bump when a task's meaning changes (changes every id)
 REPLICATE_KEYS = ("map.random.seed", "trials.seed")  # swept keys that are repetitions, not conditions
@@ -710,7 +710,7 @@ def local_executor(workers: int) -> cf.ProcessPoolExecutor:
 
 # -- the ledger -----------------------------------------------------------------------
 
-_SCHEMA = """
+_SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS tasks (
     task_id TEXT PRIMARY KEY,
@@ -720,7 +720,7 @@ CREATE TABLE IF NOT EXISTS tasks (
     metrics TEXT NOT NULL,           -- JSON: what the task's inputs determine
     timings TEXT NOT NULL,           -- JSON: wall-clock seconds per stage
     trials TEXT,                     -- JSON list of trial rows (run tasks)
-    status TEXT NOT NULL CHECK (status IN ('ok', 'error', 'timeout')),
+    status TEXT NOT NULL CHECK (status IN ({', '.join(f"'{s}'" for s in STATUSES)})),
     error TEXT NOT NULL,
     duration_s REAL, worker TEXT, attempts INTEGER NOT NULL, session INTEGER, finished TEXT NOT NULL
 );

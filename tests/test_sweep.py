@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import collections
 import concurrent.futures as cf
+import dataclasses
 import math
 import os
 import re
@@ -28,7 +29,9 @@ from gasbench.cli import main
 from gasbench.errors import GasbenchError
 from gasbench.sweep import (
     LEDGER_NAME,
+    STATUSES,
     Ledger,
+    SweepSummary,
     _spec_for_args,
     expand,
     load_spec,
@@ -598,6 +601,18 @@ def test_error_rows_do_not_stop_the_sweep(tmp_path):
     # error rows count as finished; --retry-failed reruns them (and records them again)
     assert run_sweep(expand(spec), tmp_path, workers=1).done == 0
     assert run_sweep(expand(spec), tmp_path, workers=1, retry_failed=True).done == 1
+
+
+def test_the_ledger_and_the_summary_know_every_status_and_only_those(tmp_path):
+    task = expand(_spec(grid={"map.random.n": [5]}))[0]
+    summary_fields = {f.name for f in dataclasses.fields(SweepSummary)}
+    with Ledger(tmp_path / LEDGER_NAME) as led:
+        for status in STATUSES:
+            assert status in summary_fields  # the driver counts each status in its summary
+            led.record(task, {"status": status})
+            assert led.finished() == {task.id: status}
+        with pytest.raises(sqlite3.IntegrityError, match="CHECK"):
+            led.record(task, {"status": "done"})
 
 
 def test_one_driver_per_folder(tmp_path):
