@@ -230,8 +230,6 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-
-
 def _load_urdf(path: Path, client: int, flags: int = 0) -> int:
     if not path.is_file():
         raise GasbenchError(f"URDF not found: {path}")
@@ -333,25 +331,49 @@ class Robot:
             body: tuple(p.getDynamicsInfo(body, -1, physicsClientId=self._client)[3:5])
             for body in (self._husky, self._pan_tilt)
         }
-        self._husky_joints = joint_infos(self._husky, self._client)
-        self._joints = joint_infos(self._pan_tilt, self._client)
-        for name in (_PAN_JOINT, _TILT_JOINT):
-            if name not in self._joints:
-                raise GasbenchError(f"{pan_tilt_urdf} has no joint '{name}'; joints: {sorted(self._joints)}")
-            if self._joints[name].type != p.JOINT_REVOLUTE:
-                raise GasbenchError(f"{pan_tilt_urdf}: joint '{name}' must be revolute")
+        self._joints = self._pan_tilt_joints(pan_tilt_urdf)
         self._pan_index = self._joints[_PAN_JOINT].index
         self._tilt_index = self._joints[_TILT_JOINT].index
         self._sensor_link = _link_index(self._joints, _SENSOR_LINK, str(pan_tilt_urdf))
 
-        # Geometry, read from the models at the identity pose: top plate surface in the
-        # Husky base frame, beam origin above the mount plate's bottom face.
+        plate_z, beam_above_mount = self._rig_heights(husky_urdf)
+        self._min_sensor_height = plate_z + beam_above_mount
+        mast_length = self._mast_length(sensor_height)
+        self._sensor_height = sensor_height
+        self._mount_in_base = np.array([mx, my, plate_z + mast_length])  # mount plate bottom
+        self._mast_in_base = np.array([mx, my, plate_z + 0.5 * mast_length])
+        self._mast = self._build_mast(mast_length)
+        self._body_ids = tuple(b for b in (self._husky, self._mast, self._pan_tilt) if b is not None)
+        self._hide_from_beams()
+
+        self._pose = Pose2D(0.0, 0.0, 0.0)
+        self.set_pan_tilt(0.0, 0.0)
+        self.set_pose(0.0, 0.0, 0.0)
+
+    # -- building the rig --------------------------------------------------------------
+    def _pan_tilt_joints(self, pan_tilt_urdf: Path) -> dict[str, JointInfo]:
+        """The pan-tilt's joints by name, checked to have revolute pan and tilt joints."""
+        joints = joint_infos(self._pan_tilt, self._client)
+        for name in (_PAN_JOINT, _TILT_JOINT):
+            if name not in joints:
+                raise GasbenchError(f"{pan_tilt_urdf} has no joint '{name}'; joints: {sorted(joints)}")
+            if joints[name].type != p.JOINT_REVOLUTE:
+                raise GasbenchError(f"{pan_tilt_urdf}: joint '{name}' must be revolute")
+        return joints
+
+    def _rig_heights(self, husky_urdf: Path) -> tuple[float, float]:
+        """Heights [m] read from the models at the identity pose: the top plate surface in
+        the Husky base frame, and the beam origin above the pan-tilt's mount plate bottom face."""
         self._reset_base_frame(self._husky, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
         self._reset_base_frame(self._pan_tilt, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
-        top_plate = _link_index(self._husky_joints, _TOP_PLATE_LINK, str(husky_urdf))
+        top_plate = _link_index(joint_infos(self._husky, self._client), _TOP_PLATE_LINK, str(husky_urdf))
         plate_z = self._link_state(self._husky, top_plate).frame_position[2] + TOP_PLATE_SURFACE_Z
         beam_above_mount = self._link_state(self._pan_tilt, self._sensor_link).frame_position[2]
-        self._min_sensor_height = plate_z + beam_above_mount
+        return plate_z, beam_above_mount
+
+    def _mast_length(self, sensor_height: float) -> float:
+        """Mast length [m] that puts the beam origin at ``sensor_height`` [m]; a height below
+        :attr:`min_sensor_height` (more than rounding) is a :class:`GasbenchError`."""
         mast_length = sensor_height - self._min_sensor_height
         if mast_length < -1e-9:
             raise GasbenchError(
@@ -359,37 +381,35 @@ class Robot:
                 f"{self._min_sensor_height:.3f} m (pan-tilt directly on the Husky top plate); "
                 f"use a sensor height >= {self._min_sensor_height:.3f} m"
             )
-        mast_length = max(mast_length, 0.0)
-        self._sensor_height = sensor_height
-        self._mount_in_base = np.array([mx, my, plate_z + mast_length])  # mount plate bottom
-        self._mast: int | None = None
-        self._mast_in_base = np.array([mx, my, plate_z + 0.5 * mast_length])
-        if mast_length >= MIN_MAST_LENGTH:
-            col = p.createCollisionShape(
-                p.GEOM_CYLINDER, radius=MAST_RADIUS, height=mast_length, physicsClientId=self._client
-            )
-            vis = p.createVisualShape(
-                p.GEOM_CYLINDER, radius=MAST_RADIUS, length=mast_length, rgbaColor=_MAST_RGBA,
-                physicsClientId=self._client,
-            )
-            self._mast = p.createMultiBody(
-                baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-                physicsClientId=self._client,
-            )
-            self._base_inertial[self._mast] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
-        self._body_ids = tuple(b for b in (self._husky, self._mast, self._pan_tilt) if b is not None)
+        return max(mast_length, 0.0)
 
-        # Own collision group, so that beams (cast with RAY_COLLISION_MASK) skip the robot
-        # and robot parts never collide with each other.
+    def _build_mast(self, mast_length: float) -> int | None:
+        """A static cylinder of ``mast_length`` [m] (its base frame at its centre); ``None``
+        when it is shorter than :data:`MIN_MAST_LENGTH`."""
+        if mast_length < MIN_MAST_LENGTH:
+            return None
+        col = p.createCollisionShape(
+            p.GEOM_CYLINDER, radius=MAST_RADIUS, height=mast_length, physicsClientId=self._client
+        )
+        vis = p.createVisualShape(
+            p.GEOM_CYLINDER, radius=MAST_RADIUS, length=mast_length, rgbaColor=_MAST_RGBA,
+            physicsClientId=self._client,
+        )
+        mast = p.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+            physicsClientId=self._client,
+        )
+        self._base_inertial[mast] = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        return mast
+
+    def _hide_from_beams(self) -> None:
+        """Put every robot body in its own collision group, so that beams (cast with
+        RAY_COLLISION_MASK) skip the robot and robot parts never collide with each other."""
         for body in self._body_ids:
             for link in range(-1, p.getNumJoints(body, physicsClientId=self._client)):
                 p.setCollisionFilterGroupMask(
                     body, link, ROBOT_COLLISION_GROUP, RAY_COLLISION_MASK, physicsClientId=self._client
                 )
-
-        self._pose = Pose2D(0.0, 0.0, 0.0)
-        self.set_pan_tilt(0.0, 0.0)
-        self.set_pose(0.0, 0.0, 0.0)
 
     # -- properties --------------------------------------------------------------------
     @property
@@ -431,11 +451,6 @@ class Robot:
         return self._pose
 
     @property
-    def joints(self) -> dict[str, JointInfo]:
-        """Pan-tilt joints by name."""
-        return dict(self._joints)
-
-    @property
     def pan_limits(self) -> tuple[float, float]:
         """(lower, upper) [rad] of the pan joint."""
         info = self._joints[_PAN_JOINT]
@@ -456,13 +471,6 @@ class Robot:
     def tilt(self) -> float:
         """Tilt joint angle [rad] (positive = down)."""
         return p.getJointState(self._pan_tilt, self._tilt_index, physicsClientId=self._client)[0]
-
-    def joint_info(self, name: str) -> JointInfo:
-        """Pan-tilt joint by name."""
-        try:
-            return self._joints[name]
-        except KeyError:
-            raise GasbenchError(f"pan-tilt has no joint '{name}'; joints: {sorted(self._joints)}") from None
 
     # -- motion ------------------------------------------------------------------------
     def set_pose(self, x: float, y: float, yaw: float) -> None:
