@@ -464,40 +464,43 @@ class PlumeField:
         self.reflect_walls = bool(reflect_walls)
         if self.reflect_walls and occlusion is None:
             raise GasbenchError("reflect_walls needs an occlusion grid (the walls to reflect from)")
+        terms = [self._source_terms(i, s) for i, s in enumerate(self.sources)]
         #: per source, the wall faces that shape its plume (empty without ``reflect_walls``)
-        self.wall_faces: tuple[tuple[WallFace, ...], ...] = ()
+        self.wall_faces: tuple[tuple[WallFace, ...], ...] = tuple(faces for faces, _, _ in terms)
         #: per source, its coherent plumes: the wind and all the gas, or, in a wind into the
         #: leak's wall, the wall-parallel plumes it splits into
-        self.plumes: tuple[tuple[Plume, ...], ...] = ()
-        # Per source, its terms (image, cells, plumes): first the leak itself (image (),
-        # cells None), then each image (every non-empty subset of its faces, mirrored
-        # across each) with the cells where it counts and the plumes it reflects, those
-        # that do not blow into its faces (a plume into a short wall passes it by, it
-        # does not bounce back upwind).
-        self._terms: tuple[tuple[_Term, ...], ...] = ()
-        for i, s in enumerate(self.sources):
-            faces: tuple[WallFace, ...] = ()
-            plumes = (Plume(*wind.unit, 1.0),)
-            terms: tuple[_Term, ...] = ()
-            if self.reflect_walls and occlusion is not None and self._lit is not None:
-                r, c = occlusion.world_to_cell(s.x, s.y)
-                if occlusion.occupied[r, c]:
-                    raise GasbenchError(
-                        f"sources[{i}] at ({s.x}, {s.y}) m lies in an occupied cell; reflecting walls "
-                        "(gas.reflect_walls) need each leak in a free cell: move it into the free cell "
-                        "beside the wall"
-                    )
-                faces = _wall_faces(occlusion, s.x, s.y, wind.unit)
-                plumes = _wall_plumes(faces, wind.unit, _wall_runs(occlusion, faces, s.x, s.y))
-                terms = tuple(
-                    (sub, _image_cells(occlusion, self._lit[i], faces, sub, s.x, s.y),
-                     tuple(pl for pl in plumes if all(_into(f, (pl.ux, pl.uy)) <= 1e-12 for f in sub)))
-                    for k in range(1, len(faces) + 1) for sub in itertools.combinations(faces, k)
-                )
-            self.wall_faces += (faces,)
-            self.plumes += (plumes,)
-            own: _Term = ((), None, plumes)
-            self._terms += ((own, *terms),)
+        self.plumes: tuple[tuple[Plume, ...], ...] = tuple(plumes for _, plumes, _ in terms)
+        # Per source, its terms (image, cells, plumes): see _source_terms.
+        self._terms: tuple[tuple[_Term, ...], ...] = tuple(own_and_images for _, _, own_and_images in terms)
+
+    def _source_terms(
+        self, i: int, s: Source
+    ) -> tuple[tuple[WallFace, ...], tuple[Plume, ...], tuple[_Term, ...]]:
+        """Source ``i``'s wall faces, coherent plumes and terms ``(image, cells, plumes)``:
+        first the leak itself (image ``()``, cells None), then, with ``reflect_walls``, each
+        image (every non-empty subset of its faces, mirrored across each) with the cells
+        where it counts and the plumes it reflects, those that do not blow into its faces
+        (a plume into a short wall passes it by, it does not bounce back upwind)."""
+        unit = self.wind.unit
+        plumes = (Plume(*unit, 1.0),)
+        grid = self.occlusion
+        if not (self.reflect_walls and grid is not None and self._lit is not None):
+            return (), plumes, (((), None, plumes),)
+        r, c = grid.world_to_cell(s.x, s.y)
+        if grid.occupied[r, c]:
+            raise GasbenchError(
+                f"sources[{i}] at ({s.x}, {s.y}) m lies in an occupied cell; reflecting walls "
+                "(gas.reflect_walls) need each leak in a free cell: move it into the free cell "
+                "beside the wall"
+            )
+        faces = _wall_faces(grid, s.x, s.y, unit)
+        plumes = _wall_plumes(faces, unit, _wall_runs(grid, faces, s.x, s.y))
+        images = tuple(
+            (sub, _image_cells(grid, self._lit[i], faces, sub, s.x, s.y),
+             tuple(pl for pl in plumes if all(_into(f, (pl.ux, pl.uy)) <= 1e-12 for f in sub)))
+            for k in range(1, len(faces) + 1) for sub in itertools.combinations(faces, k)
+        )
+        return faces, plumes, (((), None, plumes), *images)
 
     # -- plume kernel -----------------------------------------------------------------
     def _sigmas(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -752,7 +755,31 @@ class PlumeField:
     ) -> np.ndarray:
         """Per beam, sum over pieces ``i`` (on beam ``beam[i]``, ``t`` in ``[t0[i], t1[i]]``
         [m]) of ``∫ C u / Q dt`` [1/m] for the plume blowing along ``unit``; each piece's
-        tails cut with error <= ``tol`` [1/m]."""
+        tails cut with error <= ``tol`` [1/m].  The three steps of
+        :meth:`source_integrals`' rule: :meth:`_plume_support`, :meth:`_stretched_panels`,
+        then Gauss–Legendre on every panel."""
+        pieces = self._plume_support(s, unit, o, d, beam, t0, t1, tol)
+        if pieces is None:
+            return np.zeros(n)
+        panels, a_pair, jac_pair, start, step = self._stretched_panels(pieces, s.z)
+
+        # 3. Gauss–Legendre on every panel, in chunks of about _NODES_PER_CHUNK nodes.
+        acc = np.zeros(len(pieces.beam))
+        for p0, p1, pid, f, inv_n in _panel_chunks(panels):
+            efa = np.expm1(f * a_pair[pid][:, None])
+            x, y, z = (p_[pid][:, None] + q_[pid][:, None] * efa for p_, q_ in zip(start, step, strict=True))
+            g = self._unit_plume(x, y, z, s.z)
+            panel_sum = (g * (1.0 + efa)) @ (0.5 * _GL_W) * (inv_n * jac_pair[pid])
+            acc[p0:p1] += np.bincount(pid - p0, weights=panel_sum, minlength=p1 - p0)
+        return np.bincount(pieces.beam, weights=acc, minlength=n)
+
+    def _plume_support(
+        self, s: Source, unit: tuple[float, float], o: np.ndarray, d: np.ndarray, beam: np.ndarray,
+        t0: np.ndarray, t1: np.ndarray, tol: float,
+    ) -> _PlumePieces | None:
+        """Step 1 of the rule: the beam pieces (arguments as in :meth:`_integrate`) in the
+        plume frame, clipped to downwind and above ground, those whose integral may exceed
+        ``tol`` [1/m] cut to within ``k`` spreads of the plume axis; None if none is left."""
         # Beam pieces in the plume frame: x = x0 + dx t, etc.
         ux, uy = unit
         ob, db = o[beam], d[beam]
@@ -770,7 +797,7 @@ class PlumeField:
         bound = np.where(ok, (hi - lo) / (np.pi * sy * sz), 0.0)  # >= ∫ over the piece
         live = np.flatnonzero(bound > tol)
         if live.size == 0:
-            return np.zeros(n)
+            return None
         beam, lo, hi, bound = beam[live], lo[live], hi[live], bound[live]
         x0, y0, z0, dx, dy, dz = (a[live] for a in (x0, y0, z0, dx, dy, dz))
         k = np.sqrt(2.0 * np.log(bound / tol))
@@ -781,9 +808,18 @@ class PlumeField:
             lo, hi = _interval_where(lo, hi, z0, dz, -k * sz, k * sz)
         keep = np.flatnonzero(hi > lo)
         if keep.size == 0:
-            return np.zeros(n)
-        beam, lo, hi = beam[keep], lo[keep], hi[keep]
-        x0, y0, z0, dx, dy, dz, k = (a[keep] for a in (x0, y0, z0, dx, dy, dz, k))
+            return None
+        return _PlumePieces(*(a[keep] for a in (beam, lo, hi, x0, y0, z0, dx, dy, dz, k)))
+
+    def _stretched_panels(
+        self, pieces: _PlumePieces, h: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """Step 2 of the rule: per piece, its number of panels, equal in ``s = ln(x + xc)``,
+        and the map from ``f`` in [0, 1] to the node: ``a_pair`` [-] and ``jac_pair`` [m]
+        (``dt/df = jac_pair (1 + expm1(f a_pair))``), and ``start``, ``step`` [m] (the
+        node's ``(x, y, z)`` is ``start + step expm1(f a_pair)``, ``z`` above the ground;
+        ``h`` [m] is the release height)."""
+        _, lo, hi, x0, y0, z0, dx, dy, dz, k = pieces
         span = hi - lo
 
         # 2. Panels, equal in s = ln(x + xc).
@@ -820,16 +856,7 @@ class PlumeField:
         # node position = start of the piece + (direction * scale_pair) * expm1(f a)
         start = (x0 + dx * lo, y0 + dy * lo, z0 + dz * lo + h)
         step = (dx * scale_pair, dy * scale_pair, dz * scale_pair)
-
-        # 3. Gauss–Legendre on every panel, in chunks of about _NODES_PER_CHUNK nodes.
-        acc = np.zeros(len(keep))
-        for p0, p1, pid, f, inv_n in _panel_chunks(panels):
-            efa = np.expm1(f * a_pair[pid][:, None])
-            x, y, z = (p_[pid][:, None] + q_[pid][:, None] * efa for p_, q_ in zip(start, step, strict=True))
-            g = self._unit_plume(x, y, z, h)
-            panel_sum = (g * (1.0 + efa)) @ (0.5 * _GL_W) * (inv_n * jac_pair[pid])
-            acc[p0:p1] += np.bincount(pid - p0, weights=panel_sum, minlength=p1 - p0)
-        return np.bincount(beam, weights=acc, minlength=n)
+        return panels, a_pair, jac_pair, start, step
 
 
 def sum_over_sources(per_source: np.ndarray) -> np.ndarray:
@@ -898,6 +925,24 @@ def _crossing_marks(
         any_b = blocked[r1, left] | blocked[r1, right] | blocked[r2, left] | blocked[r2, right]
     hit |= np.bincount(seg, weights=any_b, minlength=m) > 0
     return hit
+
+
+class _PlumePieces(NamedTuple):
+    """Beam pieces in a plume's frame (:meth:`PlumeField._plume_support`): piece ``i``
+    lies on beam ``beam[i]`` for ``t`` in ``[lo[i], hi[i]]`` [m], at
+    ``(x0 + dx t, y0 + dy t, z0 + dz t)`` [m] (``x`` downwind, ``z`` relative to the
+    release height); ``k`` [-] is its cut-off in spreads."""
+
+    beam: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    x0: np.ndarray
+    y0: np.ndarray
+    z0: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    dz: np.ndarray
+    k: np.ndarray
 
 
 class Plume(NamedTuple):
