@@ -73,7 +73,7 @@ def _scenario_from_args(args: argparse.Namespace):
     if args.map is not None:
         mp = Path(args.map).resolve()
         if not mp.exists():
-            raise GasbenchError(f"--map: map file not found: {args.map}")
+            raise GasbenchError(f"--map: file not found: {args.map}")
         overrides["map.ros"] = str(mp)  # the scenario's own map keeps its pipes (apply_overrides)
         own = base.map.ros is not None and base.resolve(base.map.ros).resolve() == mp
         # another map leaves the scenario's pipes behind (apply_overrides), unless --set names some

@@ -63,6 +63,24 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def file_not_found(path: str | os.PathLike, key: str, where: str | os.PathLike = "",
+                   value: object = None) -> GasbenchError:
+    """The error for a missing file, in the one form every module uses:
+    ``"{where}: {key} = {value!r}: file not found: {path}"``.
+
+    Args:
+        path: the file looked for (resolved, as opened).
+        key: the key, flag or argument that names the file (e.g. ``map.ros``, ``--map``),
+            or what the file is when nothing names it (e.g. ``sweep spec``).
+        where: the file or context the key was read from; left out when empty.
+        value: the name as written, when it differs from ``path`` (a relative path);
+            left out when None.
+    """
+    named = key if value is None else f"{key} = {value!r}"
+    head = f"{where}: {named}" if str(where) else named
+    return GasbenchError(f"{head}: file not found: {path}")
+
+
 def read_bytes(path: str | os.PathLike, what: str) -> bytes:
     """The bytes of the file ``path``, or a :class:`GasbenchError` naming it and ``what``
     it should be (e.g. "scenario file") when it is missing, a folder or unreadable."""
@@ -70,7 +88,7 @@ def read_bytes(path: str | os.PathLike, what: str) -> bytes:
     if p.is_dir():
         raise GasbenchError(f"{p}: the {what} is a folder, not a file")
     if not p.exists():
-        raise GasbenchError(f"{what} not found: {p}")
+        raise file_not_found(p, what)
     try:
         return p.read_bytes()
     except OSError as exc:

@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
-from gasbench.errors import GasbenchError, did_you_mean, read_bytes, read_yaml, require_finite
+from gasbench.errors import GasbenchError, did_you_mean, file_not_found, read_bytes, read_yaml, require_finite
 
 __all__ = [
     "OccupancyGrid",
@@ -238,7 +238,7 @@ def _read_image(path: Path, with_alpha: bool = False) -> tuple[np.ndarray, float
     Palette images are read as their colours (as nav2's GraphicsMagick decodes them).
     """
     if not path.exists():
-        raise GasbenchError(f"map image not found: {path}")
+        raise file_not_found(path, "map image")
     if path.suffix.lower() in (".pgm", ".pnm"):
         img, maxval = read_pgm(path)
         return img.astype(float), float(maxval), None
@@ -313,7 +313,7 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
     """
     yaml_path = Path(yaml_path)
     if not yaml_path.exists():
-        raise GasbenchError(f"map file not found: {yaml_path}")
+        raise file_not_found(yaml_path, "map yaml")
     meta = read_yaml(yaml_path, "map yaml")
     if not isinstance(meta, dict):
         raise GasbenchError(f"{yaml_path}: expected a mapping with keys image, resolution, origin")
@@ -353,7 +353,7 @@ def load_ros_map(yaml_path: str | Path, cell_size: float | None = None) -> Occup
         raise GasbenchError(f"{yaml_path}: image = {meta['image']!r}; expected the image file's name (a string)")
     image_path = (yaml_path.parent / meta["image"]).resolve()
     if not image_path.exists():
-        raise GasbenchError(f"{yaml_path}: image = {meta['image']!r}: map image not found: {image_path}")
+        raise file_not_found(image_path, "image", where=yaml_path, value=meta["image"])
     pixels, full, alpha = _read_image(image_path, with_alpha=mode == "trinary")
     if mode == "raw":
         value = np.rint(pixels * (255.0 / full))

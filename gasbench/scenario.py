@@ -44,7 +44,7 @@ from typing import Any
 
 import yaml
 
-from gasbench.errors import GasbenchError, did_you_mean, is_finite_number, read_text, read_yaml
+from gasbench.errors import GasbenchError, did_you_mean, file_not_found, is_finite_number, read_text, read_yaml
 
 __all__ = [
     "SCENARIO_DIR",
@@ -245,7 +245,7 @@ class Scenario:
         if m.ros is not None:  # load_ros_map's messages name the map file
             ros = self.resolve(m.ros)
             if not ros.exists():
-                raise GasbenchError(f"{self.path or self.name}: map.ros: map file not found: {ros}")
+                raise file_not_found(ros, "map.ros", where=self.path or self.name)
             grid = load_ros_map(ros, cell_size=m.cell_size_m)
         else:
             source = "ascii" if m.ascii is not None else "random"
@@ -315,7 +315,7 @@ class Scenario:
         if path is None:
             return []
         if not path.exists():
-            raise GasbenchError(f"{self.path}: map.pipes file not found: {path}")
+            raise file_not_found(path, "map.pipes", where=self.path or self.name)
         data = read_yaml(path, "map.pipes file") or {}
         pipes = data.get("pipes") if isinstance(data, dict) else None
         if not isinstance(pipes, list):
@@ -665,8 +665,8 @@ def _other_sources_dropped(base: dict, delta: dict) -> dict:
 
 
 def _read_yaml(path: Path) -> dict:
-    """A scenario file's mapping; read_yaml names the file if it is missing ("scenario file
-    not found: PATH"), a folder, unreadable, not UTF-8 or malformed."""
+    """A scenario file's mapping; read_yaml names the file if it is missing ("scenario file:
+    file not found: PATH"), a folder, unreadable, not UTF-8 or malformed."""
     data = read_yaml(path, "scenario file")
     if not isinstance(data, dict):
         raise GasbenchError(f"{path}: a scenario must be a mapping of sections (map, sensing, ...)")
@@ -709,7 +709,7 @@ def _resolve_file_dict(path: Path, seen: tuple[Path, ...] = (), bases: list[Path
         return data
     if not isinstance(base, str):
         raise _fail(str(path), "base", base, "a scenario name or a path to a scenario yaml")
-    base_path = _find(base, relative_to=path.parent)
+    base_path = _find(base, relative_to=path.parent, where=path)
     if bases is not None:
         bases.append(base_path.resolve())
     inherited = _resolve_file_dict(base_path, (*seen, path), bases)
@@ -733,7 +733,8 @@ def list_scenarios(directory: Path = SCENARIO_DIR) -> dict[str, str]:
     return out
 
 
-def _find(name: str, relative_to: Path | None = None) -> Path:
+def _find(name: str, relative_to: Path | None = None, where: Path | None = None) -> Path:
+    """The scenario file of a name or path; ``where``: the scenario whose ``base`` it is."""
     p = Path(name)
     if p.suffix in (".yaml", ".yml"):
         cand = p if p.is_absolute() or relative_to is None else relative_to / p
@@ -741,7 +742,9 @@ def _find(name: str, relative_to: Path | None = None) -> Path:
             return cand
         if p.exists():
             return p
-        raise GasbenchError(f"scenario file not found: {cand}")
+        if where is not None:
+            raise file_not_found(cand, "base", where=where, value=name)
+        raise file_not_found(cand, "scenario file")
     cand = SCENARIO_DIR / f"{name}.yaml"
     if cand.exists():
         return cand

@@ -41,7 +41,7 @@ def test_bad_input_is_one_line_no_traceback(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "did you mean 'indoor'" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
     assert main(["inspect", "--map", str(tmp_path / "none.yaml")]) == 2
-    assert "--map: map file not found" in capsys.readouterr().err
+    assert f"--map: file not found: {tmp_path / 'none.yaml'}" in capsys.readouterr().err
     assert main(["inspect", "indoor", "--radius", "0"]) == 2
     assert "radius_m" in capsys.readouterr().err
     assert main(["inspect", "indoor", "--set", "motion.start=[100, 100, 0]"]) == 2

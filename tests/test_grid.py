@@ -258,12 +258,13 @@ def test_real_maps_load_and_resample(shared_maps, name, shape, res, origin):
 @pytest.mark.parametrize(
     ("content", "match"),
     [
-        (None, "not found"),
+        (None, r"map yaml: file not found: .*map\.yaml"),
         ("image: [unclosed", "malformed YAML"),
         ("image: m.pgm\nresolution: 0.1\n", "missing key 'origin'"),
         ("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nmode: fancy\n", "mode 'fancy'"),
         ("image: m.pgm\nresolutoin: 0.1\norigin: [0, 0, 0]\n", "unknown key 'resolutoin' .did you mean 'resolution'"),
-        ("image: nothere.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n", "map image not found"),
+        ("image: nothere.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n",
+         r"map\.yaml: image = 'nothere\.pgm': file not found: .*nothere\.pgm"),
         ("image: bad.png\nresolution: 0.1\norigin: [0, 0, 0]\n", "does not decode"),
         ("image: bad.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n", "not a PGM"),
         ("image: m.pgm\nresolution: 0.1\norigin: 5\n", r"origin = 5; expected \[x, y, yaw\]"),

@@ -51,7 +51,7 @@ def test_json_round_trip_is_exact(indoor, tmp_path):
     (tmp_path / "old.json").write_text(json.dumps(data))
     with pytest.raises(GasbenchError, match="schema"):
         Plan.load(tmp_path / "old.json")
-    with pytest.raises(GasbenchError, match="not found"):
+    with pytest.raises(GasbenchError, match=r"plan file: file not found: .*missing\.json"):
         Plan.load(tmp_path / "missing.json")
 
 

@@ -166,7 +166,7 @@ def test_overrides_are_validated():
 def test_bad_scenarios(tmp_path, text, match):
     p = write(tmp_path, text)
     if match is None:  # the error comes when the map is read
-        with pytest.raises(GasbenchError, match="map file not found"):
+        with pytest.raises(GasbenchError, match=r"map\.ros: file not found: .*nothere\.yaml"):
             load_scenario(p).load_grid()
         return
     with pytest.raises(GasbenchError, match=match) as info:
@@ -177,17 +177,17 @@ def test_bad_scenarios(tmp_path, text, match):
 def test_unknown_scenario_name_suggests():
     with pytest.raises(GasbenchError, match=r"did you mean 'indoor'"):
         load_scenario("indor")
-    with pytest.raises(GasbenchError, match="scenario file not found"):
+    with pytest.raises(GasbenchError, match="scenario file: file not found"):
         load_scenario("missing.yaml")
 
 
 def test_a_missing_map_names_the_scenario_and_its_key(tmp_path):
     p = write(tmp_path, "map: {ros: maps/site.yaml}\n")
-    with pytest.raises(GasbenchError, match=r"s\.yaml: map\.ros: map file not found: .*maps/site\.yaml"):
+    with pytest.raises(GasbenchError, match=r"s\.yaml: map\.ros: file not found: .*maps/site\.yaml"):
         load_scenario(p).load_grid()
     (tmp_path / "maps").mkdir()
     (tmp_path / "maps" / "site.yaml").write_text("image: site.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
-    with pytest.raises(GasbenchError, match=r"site\.yaml: image = 'site\.pgm': map image not found: .*site\.pgm"):
+    with pytest.raises(GasbenchError, match=r"site\.yaml: image = 'site\.pgm': file not found: .*site\.pgm"):
         load_scenario(p).load_grid()
 
 
@@ -260,6 +260,15 @@ def test_scenario_files_that_are_folders_or_not_text_are_named(tmp_path):
     write(tmp_path, "map: {ascii: '..'}\ndescription: fine\n", "good.yaml")
     listing = list_scenarios(tmp_path)
     assert listing["good"] == "fine" and "latin1" not in listing
+
+
+def test_a_missing_pipes_file_or_base_names_the_scenario_and_its_key(tmp_path):
+    sc = load_scenario(write(tmp_path, "map: {ascii: '...', pipes: nopipes.yaml}\n"))
+    with pytest.raises(GasbenchError, match=r"s\.yaml: map\.pipes: file not found: .*nopipes\.yaml"):
+        sc.load_pipes()
+    p = write(tmp_path, "base: nobase.yaml\n", "derived.yaml")
+    with pytest.raises(GasbenchError, match=r"derived\.yaml: base = 'nobase\.yaml': file not found: .*nobase\.yaml$"):
+        load_scenario(p)
 
 
 def test_pipe_points_must_be_finite(tmp_path):

@@ -19,7 +19,7 @@ from hypothesis.extra.numpy import arrays
 from gasbench.errors import GasbenchError
 from gasbench.grid import from_ascii
 from gasbench.sim import World, merge_cells
-from gasbench.sim.robot import HUSKY_URDF, MAX_RAYS_PER_BATCH, PAN_TILT_URDF, joint_infos
+from gasbench.sim.robot import HUSKY_URDF, MAX_RAYS_PER_BATCH, PAN_TILT_URDF, Robot, joint_infos
 
 OUR_LINKS = ("mount_plate", "pan_link", "tilt_link", "tdlas_link")
 
@@ -79,6 +79,16 @@ def robot(world):
 
 
 # -- URDF --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("key", ["husky_urdf", "pan_tilt_urdf"])
+def test_a_missing_urdf_names_its_argument_and_path(tmp_path, key):
+    client = p.connect(p.DIRECT)
+    try:
+        with pytest.raises(GasbenchError, match=rf"^{key}: file not found: .*none\.urdf$"):
+            Robot(client, **{key: tmp_path / "none.urdf"})
+    finally:
+        p.disconnect(client)
+
 
 def test_urdf_loads_without_warnings_and_has_named_revolute_joints():
     client = p.connect(p.DIRECT)

@@ -540,7 +540,7 @@ def test_cli_sweep_resume_and_report(tmp_path, capsys):
 
 def test_cli_errors(tmp_path, capsys):
     assert main(["sweep", str(tmp_path / "missing.yaml")]) == 2
-    assert "sweep spec not found" in capsys.readouterr().err
+    assert f"sweep spec: file not found: {tmp_path / 'missing.yaml'}" in capsys.readouterr().err
     assert main(["sweep", "--resume", str(tmp_path)]) == 2
     assert main(["report", str(tmp_path)]) == 2
     assert "no results.sqlite" in capsys.readouterr().err

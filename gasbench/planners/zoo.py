@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from gasbench.errors import GasbenchError, did_you_mean
+from gasbench.errors import GasbenchError, did_you_mean, file_not_found
 from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
 
 if TYPE_CHECKING:
@@ -184,7 +184,7 @@ def _import_plugin(name: str, source: str) -> Any:
     if source.endswith(".py"):
         path = Path(source).resolve()
         if not path.is_file():
-            raise GasbenchError(f"planner '{name}': file not found: {path}")
+            raise file_not_found(path, f"planner '{name}'")
         key = "gasbench_plugin_" + re.sub(r"\W", "_", str(path))
         if key in sys.modules:
             return sys.modules[key]

@@ -38,7 +38,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from gasbench.errors import GasbenchError, require_finite
+from gasbench.errors import GasbenchError, file_not_found, require_finite
 from gasbench.resources import PAN_TILT_URDF
 
 __all__ = [
@@ -230,9 +230,10 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def _load_urdf(path: Path, client: int, flags: int = 0) -> int:
+def _load_urdf(path: Path, client: int, key: str, flags: int = 0) -> int:
+    """Load the URDF ``path`` as a fixed-base body; ``key``: the argument that named it."""
     if not path.is_file():
-        raise GasbenchError(f"URDF not found: {path}")
+        raise file_not_found(path, key)
     from gasbench.quiet import quiet_c_output
 
     with quiet_c_output():  # the stock Husky warns about links without inertia
@@ -323,8 +324,9 @@ class Robot:
         sensor_height = require_finite("sensor height [m]", sensor_height)
         mx, my = (require_finite("mount x [m]", mount_xy[0]), require_finite("mount y [m]", mount_xy[1]))
 
-        self._husky = _load_urdf(Path(husky_urdf), self._client)
-        self._pan_tilt = _load_urdf(Path(pan_tilt_urdf), self._client, flags=p.URDF_USE_INERTIA_FROM_FILE)
+        self._husky = _load_urdf(Path(husky_urdf), self._client, "husky_urdf")
+        self._pan_tilt = _load_urdf(Path(pan_tilt_urdf), self._client, "pan_tilt_urdf",
+                                    flags=p.URDF_USE_INERTIA_FROM_FILE)
         # Base pose in PyBullet is that of the base COM; keep the COM offsets to place
         # the URDF base frames instead.
         self._base_inertial = {
