@@ -393,6 +393,11 @@ def plot_trial(grid: OccupancyGrid, plan: Plan, configurations: pd.DataFrame, so
     ax.set_ylim(grid.extent[2], grid.extent[3])
     if title:
         ax.set_title(title)
+    if made and gas is not None:
+        # constrained layout places the map before the colour bar's log labels have their
+        # size; one layout pass here lets the figure's (single) draw place them all, else
+        # the title of a field reaching 10² ppm ends up partly above the figure's top edge
+        ax.figure.get_layout_engine().execute(ax.figure)
     return ax.figure
 
 

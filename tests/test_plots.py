@@ -288,3 +288,22 @@ def test_the_gas_colour_bar_label_fits_a_wide_map_figure(indoor, title):
     box = label.get_window_extent(renderer)
     assert 0 <= box.y0 and box.y1 <= fig.bbox.height, (box, fig.bbox)
     assert box.x1 <= fig.bbox.width, (box, fig.bbox)
+
+
+def test_a_trial_figure_keeps_its_title_inside_on_the_first_draw(indoor):
+    # with a gas field reaching 10² ppm and more, the colour bar's labels grow on the first
+    # draw, after constrained layout has placed the map: every trial figure of `gasbench
+    # run` (saved once, so drawn once) had the top of its title cut off by the figure's edge
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from gasbench.plots import plot_trial
+
+    grid, plan, _ = indoor
+    conf = _outcomes(len(plan.steps), positive=[0], false_positive=[], false_negative=[])
+    gas = np.linspace(0.0, 2000.0, grid.shape[0] * grid.shape[1]).reshape(grid.shape)
+    fig = plot_trial(grid, plan, conf, np.empty((0, 2)), gas=gas, wind=(0.0, 0.3), title="trial 6 (seed 5)")
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    pad = fig.get_layout_engine().get()["h_pad"] * fig.dpi  # [px] constrained layout's margin
+    box = fig.axes[0].title.get_window_extent(renderer)
+    assert box.y1 <= fig.bbox.height - pad / 2, (box.y1, fig.bbox.height)
