@@ -49,7 +49,7 @@ def bench_visibility(
 ) -> pd.DataFrame:
     """Visibility-matrix build on the paper's random maps (10% obstacles).
 
-    Columns: n, radius [cells], fov [deg], candidates, nnz, seconds (best of
+    Columns: n, radius_cells, fov_deg, candidates, nnz, seconds (best of
     ``repeat``, crossing tables warm), peak_mib (numpy allocations, via tracemalloc), and
     least_mib / most_mib, the estimate the memory guard checks before a build
     (:func:`gasbench.candidates.build_memory`).
@@ -67,7 +67,7 @@ def bench_visibility(
                 seconds, cands = _timed(lambda g=geom, m=grid: build_candidates(m, g), repeat)
                 peak = _peak_mib(lambda g=geom, m=grid: build_candidates(m, g))
                 least, most = build_memory(grid, geom)
-                rows.append({"n": n, "radius": r, "fov": fov, "candidates": cands.n, "nnz": cands.nnz,
+                rows.append({"n": n, "radius_cells": r, "fov_deg": fov, "candidates": cands.n, "nnz": cands.nnz,
                              "seconds": round(seconds, 4), "peak_mib": round(peak, 1),
                              "least_mib": round(least / 2**20, 1), "most_mib": round(most / 2**20, 1)})
                 del cands
@@ -120,7 +120,9 @@ def bench_planning(
 ) -> pd.DataFrame:
     """Paper Fig. 7 as a table: per random map the LP lower bound, conv-SPP, greedy and
     exact (maps up to ``exact_up_to`` cells a side, ``exact_time_limit`` [s]) with the
-    seconds each took; ``exact_status`` says whether the optimum was proven."""
+    seconds each took; ``exact_status`` says whether the optimum was proven.  The map's
+    row also names its size ``n``, ``seed``, ``radius_cells`` and ``fov_deg``; counts are
+    in configurations (unit costs)."""
     import numpy as np
 
     from gasbench.candidates import SensorGeometry, build_candidates
@@ -140,7 +142,7 @@ def bench_planning(
                     t1 = time.perf_counter()
                     gr = greedy_cover(cands.V, cost)
                     t2 = time.perf_counter()
-                    row = {"n": n, "seed": seed, "radius": r, "fov": fov, "candidates": cands.n,
+                    row = {"n": n, "seed": seed, "radius_cells": r, "fov_deg": fov, "candidates": cands.n,
                            "lower_bound": round(cs.lower_bound, 3), "conv_spp": cs.n_selected,
                            "conv_spp_s": round(t1 - t0, 3), "greedy": gr.n_selected, "greedy_s": round(t2 - t1, 3)}
                     if n <= exact_up_to:

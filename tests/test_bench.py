@@ -19,6 +19,9 @@ def test_bench_visibility_counts_the_matrix_it_builds():
     cands = build_candidates(random_map(26, 0.1, seed=0), SensorGeometry(4, 15.0, math.pi))
     assert (row["candidates"], row["nnz"]) == (cands.n, cands.nnz)
     assert 0 < row["least_mib"] < row["peak_mib"] < row["most_mib"] and row["seconds"] > 0  # 0.5 < 4.6 < 16
+    # a column's unit is in its name, as in every other CSV (README Conventions): a bare
+    # fov of 180 would read as radians
+    assert (row["radius_cells"], row["fov_deg"]) == (15, 180) and not {"radius", "fov"} & set(row)
 
 
 def test_bench_planning_rows_hold_the_planners_results_and_times():
@@ -26,6 +29,7 @@ def test_bench_planning_rows_hold_the_planners_results_and_times():
     df = bench_planning(sizes=(6,), radii=(4,), fovs_deg=(180,), seeds=(0, 1), exact_up_to=6, exact_time_limit=20)
     wall = time.perf_counter() - t0
     assert len(df) == 2 and set(df["exact_status"]) == {"optimal"}
+    assert (df["radius_cells"] == 4).all() and (df["fov_deg"] == 180).all() and not {"radius", "fov"} & set(df)
     assert (np.ceil(df["lower_bound"] - 1e-6) <= df["exact"]).all()
     assert (df["exact"] <= df["conv_spp"]).all() and (df["conv_spp"] <= df["greedy"] + 2).all()
     assert 0 < (df["conv_spp_s"] + df["greedy_s"] + df["exact_s"]).sum() <= wall
