@@ -748,6 +748,7 @@ class Ledger:
         ledger (not SQLite, or SQLite without its tables) is a :class:`GasbenchError`
         naming it, and is left as it is."""
         self.path = Path(path)
+        self.readonly = readonly
         if self.path.is_dir():
             raise GasbenchError(f"{self.path}: the sweep ledger is a folder, not a file")
         if readonly and not self.path.exists():
@@ -793,6 +794,15 @@ class Ledger:
         self.close()
 
     def close(self) -> None:
+        """Close the connection.  The driver's connection first leaves WAL mode, which
+        folds the write-ahead log into the file: a read-only reader (``gasbench report``)
+        of a WAL database leaves ``-wal`` and ``-shm`` files it cannot remove beside it.
+        Busy (a reader still open): the ledger stays in WAL mode, which is harmless."""
+        if not self.readonly:
+            try:
+                self.con.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.Error:
+                pass
         self.con.close()
 
     def get_meta(self, key: str) -> Any:
@@ -1306,7 +1316,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     finally:
         cleanup()
     s = summary
-    print(f"{s.done} task(s) run in {hms(s.wall_s)} ({s.wall_s:.1f} s, {s.tasks_per_s:.2f} tasks/s): "
+    took = hms(s.wall_s) + (f" = {s.wall_s:.0f} s" if s.wall_s >= 60 else "")  # a clock under a minute is seconds
+    print(f"{s.done} task(s) run in {took} ({s.tasks_per_s:.2f} tasks/s): "
           f"{s.ok} ok, {s.error} error, {s.timeout} timeout; {s.skipped} already done"
           + (f"; {s.retried} resubmitted after a lost worker" if s.retried else ""))
     print(f"ledger  {out / LEDGER_NAME}")

@@ -508,6 +508,10 @@ def test_cli_sweep_resume_and_report(tmp_path, capsys):
     assert all(v[2] == "ok" for v in first.values())
     with Ledger(out / LEDGER_NAME, readonly=True) as led:
         finished = {r["task_id"]: r["finished"] for r in led.rows()}
+        # the driver left WAL mode as it closed: no log files beside the ledger
+        assert led.con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(LEDGER_NAME)) == [LEDGER_NAME]
+    with Ledger(out / LEDGER_NAME) as led:  # while a driver writes, readers do not block it
         assert led.con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     capsys.readouterr()
     assert main(["sweep", "--resume", str(out)]) == 0             # nothing left to do
@@ -536,6 +540,8 @@ def test_cli_sweep_resume_and_report(tmp_path, capsys):
     assert "0 task(s) run" in capsys.readouterr().out
     assert main(["report", str(out), "--out", str(figs)]) == 0
     assert sorted(set(pd.read_csv(figs / "results.csv")["map.random.n"])) == [4, 8]
+    # a report (a read-only reader) leaves no -wal or -shm file in the sweep folder
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(LEDGER_NAME)) == [LEDGER_NAME]
 
 
 def test_cli_errors(tmp_path, capsys):
