@@ -153,7 +153,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             raise GasbenchError(f"--save-visibility {target} is a folder; give a .npz file name")
         writable_folder(target.parent, "--save-visibility's folder")
     t0 = time.perf_counter()
-    grid = scenario.load_grid()
+    grid = scenario.load_grid(whole=True)  # unreachable cells are reported below, not refused
     t_grid = time.perf_counter() - t0
     scenario.start_cell(grid)  # a start in a wall is refused here too, not only when planning
     check_build_memory(scenario, grid)
@@ -162,8 +162,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     _out(f"scenario      {scenario.name}")
     _out(f"grid          {rows} rows x {cols} cols of {grid.cell_size:g} m, origin {grid.origin}")
     _out(f"cells         {grid.n_free} free, {grid.n_occupied} occupied, {grid.n_unknown} unknown")
-    _, n_comp = grid.free_components()
-    _out(f"free regions  {n_comp} (4-connected)")
+    _out(f"free regions  {_regions_line(scenario, grid)}")
     g = cands.geometry
     _out(f"sensing       |Θ|={g.n_headings}, r={scenario.sensing.radius_m:g} m ({g.radius_cells:g} cells), "
          f"φ={scenario.sensing.fov_deg:g}°")
@@ -184,6 +183,17 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             raise GasbenchError(f"cannot write {target}: {exc.strerror or exc}") from None
         _out(f"V saved       {target}")
     return 0
+
+
+def _regions_line(scenario, grid) -> str:
+    """How many 4-connected free regions the grid has and, if more than one, how many free
+    cells the robot cannot reach and what planning does with them (``map.unreachable``)."""
+    cut, n, what = scenario.unreachable_cells(grid)
+    if n <= 1:
+        return f"{n} (4-connected)"
+    then = ("excluded from the plan" if scenario.map.unreachable == "exclude"
+            else "planning refuses them: set map.unreachable: exclude or pass --exclude-unreachable")
+    return f"{n} (4-connected); {int(cut.sum())} free cell(s) cannot be reached from {what}, {then}"
 
 
 def _planning_result(args: argparse.Namespace, scenario=None, problem=None):

@@ -236,8 +236,13 @@ class Scenario:
             p = (Path(self.path).parent if self.path else Path.cwd()) / p
         return p
 
-    def load_grid(self):  # -> OccupancyGrid (lazy import keeps this module light)
-        """The planning grid this scenario describes."""
+    def load_grid(self, whole: bool = False):  # -> OccupancyGrid (lazy import keeps this module light)
+        """The planning grid this scenario describes.
+
+        Free cells the robot cannot reach from the start (or, without a start, from the
+        largest free region) are an error, or with ``map.unreachable: exclude`` marked
+        unknown with a warning.  ``whole``: the map as it is, reachable or not (for
+        ``gasbench inspect``, which reports them)."""
         from gasbench.grid import from_ascii, load_ros_map, random_map
 
         m = self.map
@@ -259,7 +264,7 @@ class Scenario:
                 raise GasbenchError(f"{self.path or self.name}: map.{source}: {exc}") from None
         if grid.n_free == 0:
             raise GasbenchError(f"{where}: the map has no free cell at {m.cell_size_m} m cells")
-        return self._reachable_part(grid, where)
+        return grid if whole else self._reachable_part(grid, where)
 
     def start_cell(self, grid) -> tuple[int, int] | None:
         """The grid cell of ``motion.start`` (None if no start is given)."""
@@ -281,21 +286,31 @@ class Scenario:
             raise GasbenchError(f"{where} is in cell (row {int(r)}, col {int(c)}), which is {what}{near}")
         return int(r), int(c)
 
+    def unreachable_cells(self, grid):  # -> (bool array of grid.shape, int, str)
+        """The free cells of ``grid`` outside the robot's 4-connected free region: the
+        start's, or without a start the largest.  Returns the mask, the number of free
+        regions and what the robot starts from ("the start" or "the largest free region")."""
+        import numpy as np
+
+        labels, n = grid.free_components()
+        if n <= 1:  # all reachable, wherever the start is (load_grid does not check it)
+            return np.zeros(grid.shape, dtype=bool), n, "the start"
+        start = self.start_cell(grid)
+        what = "the start" if start is not None else "the largest free region"
+        sizes = np.bincount(labels.ravel())[1:]
+        keep = labels[start] if start is not None else int(np.argmax(sizes)) + 1
+        return grid.free & (labels != keep), n, what
+
     def _reachable_part(self, grid, where: str):
         """Check that every free cell is reachable; drop the rest if the scenario says so."""
         import warnings
 
         import numpy as np
 
-        labels, n = grid.free_components()
+        cut, n, what = self.unreachable_cells(grid)
         if n <= 1:
             return grid
-        start = self.start_cell(grid)
-        sizes = np.bincount(labels.ravel())[1:]
-        keep = labels[start] if start is not None else int(np.argmax(sizes)) + 1
-        cut = grid.free & (labels != keep)
         r, c = np.argwhere(cut)[0]
-        what = "the start" if start is not None else "the largest free region"
         if self.map.unreachable == "error":
             raise GasbenchError(
                 f"{where}: {int(cut.sum())} free cell(s) in {n - 1} region(s) cannot be reached from {what}, "

@@ -19,6 +19,18 @@ def test_inspect_indoor_prints_counts(capsys):
     assert "1126 free" in out and "candidates    4504" in out and "nnz(V)" in out
 
 
+def test_inspect_reports_unreachable_cells_that_planning_refuses(capsys):
+    # at 1 m cells the indoor map's narrow doors close: 25 free cells in 3 regions are cut off
+    assert main(["inspect", "indoor", "--cell", "1.0"]) == 0
+    out = capsys.readouterr().out
+    assert ("free regions  4 (4-connected); 25 free cell(s) cannot be reached from the start, planning "
+            "refuses them") in out and "candidates" in out
+    assert main(["inspect", "indoor", "--cell", "1.0", "--exclude-unreachable"]) == 0
+    assert "25 free cell(s) cannot be reached from the start, excluded from the plan" in capsys.readouterr().out
+    assert main(["plan", "indoor", "--cell", "1.0"]) == 2
+    assert "25 free cell(s) in 3 region(s) cannot be reached from the start" in capsys.readouterr().err
+
+
 def test_inspect_saves_grid_and_visibility(tmp_path, capsys):
     npz = tmp_path / "v.npz"
     assert main(["inspect", "random-10", "--save-grid", str(tmp_path / "g"), "--save-visibility", str(npz)]) == 0
