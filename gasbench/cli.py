@@ -55,8 +55,75 @@ def _add_planner_args(p: argparse.ArgumentParser, planners: Sequence[str], tours
     p.add_argument("--planner", default="conv-spp", metavar="NAME",
                    help=f"which configurations: {', '.join(planners)} (default conv-spp), or a planner of "
                         "your own, FILE.py:FUNCTION or MODULE:FUNCTION")
+    add_planner_option_arg(p)
     p.add_argument("--tour", default="improved", choices=list(tours), help="tour method (default improved)")
     p.add_argument("--time-limit", type=float, metavar="S", help="time limit of exact solvers [s]")
+
+
+_OPTION_FLAG = "--planner-option"
+
+
+def add_planner_option_arg(p: argparse.ArgumentParser, several: bool = False) -> None:
+    """``--planner-option [PLANNER.]KEY=VALUE`` (repeatable) on a command's parser."""
+    scope = (" A plain KEY goes to every listed planner that takes it (an error if none does); "
+             "PLANNER.KEY to that planner only.") if several else ""
+    p.add_argument(_OPTION_FLAG, action="append", default=[], metavar="[PLANNER.]KEY=VALUE" if several else "KEY=VALUE",
+                   dest="planner_options",
+                   help="an option of the planner, e.g. max_iterations=20 (conv-spp), mip_gap=0.01 (exact), "
+                        f"seed=3 (random); VALUE is read as YAML; repeatable, each option once.{scope} "
+                        "See README, Planner options.")
+
+
+def _option_item(item: str) -> tuple[str | None, str, object]:
+    """(planner or None, option, value) of one ``--planner-option [PLANNER.]KEY=VALUE``."""
+    name, sep, text = item.partition("=")
+    scope, _, key = name.strip().rpartition(".")
+    if not sep or not key.isidentifier():
+        raise GasbenchError(f"{_OPTION_FLAG} {item!r}: expected KEY=VALUE or PLANNER.KEY=VALUE, e.g. "
+                            f"{_OPTION_FLAG} max_iterations=20")
+    return scope or None, key, _yaml_value(_OPTION_FLAG, name.strip(), text)
+
+
+def _option_targets(scope: str | None, key: str, planners: Sequence[str]) -> list[str]:
+    """The planners a ``--planner-option`` goes to: ``scope``, else every one that takes ``key``."""
+    from gasbench.errors import did_you_mean
+    from gasbench.planners.zoo import check_option_names, planner_options
+
+    if scope is not None:
+        if scope not in planners:
+            raise GasbenchError(f"{_OPTION_FLAG} {scope}.{key}: planner '{scope}' is not planned here"
+                                f"{did_you_mean(scope, planners)}; the planners: {', '.join(planners)}")
+        return [scope]
+    takes = {p: planner_options(p) for p in planners}
+    targets = [p for p, names in takes.items() if names is None or key in names]
+    if targets:
+        return targets
+    if len(planners) == 1:
+        check_option_names(planners[0], [key])  # the planner's own error, naming what it takes
+    known = sorted({n for names in takes.values() for n in names or ()})
+    listing = "; ".join(f"{p}: {', '.join(names) or 'none'}" for p, names in takes.items())
+    raise GasbenchError(f"{_OPTION_FLAG} {key}: no planner here takes option {key!r}{did_you_mean(key, known)}; "
+                        f"their options: {listing}")
+
+
+def parse_planner_options(items: Sequence[str], planners: Sequence[str]) -> dict[str, dict[str, object]]:
+    """``--planner-option`` items as options per planner (only planners given some), each
+    checked by :func:`gasbench.planners.zoo.check_options` before any work: an option
+    given twice, one no planner takes, or a bad value is a :class:`GasbenchError`."""
+    from gasbench.planners.zoo import check_options
+
+    out: dict[str, dict[str, object]] = {p: {} for p in planners}
+    for item in items:
+        scope, key, value = _option_item(item)
+        for p in _option_targets(scope, key, planners):
+            if key in out[p]:
+                raise GasbenchError(f"{_OPTION_FLAG}: option {key!r} of planner '{p}' is given twice; give it once")
+            out[p][key] = value
+    return {p: check_options(p, opts) for p, opts in out.items() if opts}
+
+
+def _options_text(options: dict[str, object]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in options.items())
 
 
 def _scenario_from_args(args: argparse.Namespace):
@@ -102,22 +169,27 @@ def _scenario_from_args(args: argparse.Namespace):
 
 def _parse_settings(items: Sequence[str]) -> dict[str, object]:
     """``--set KEY=VALUE`` pairs as dotted overrides; VALUE is a YAML scalar or list."""
-    import yaml
-
-    from gasbench.errors import load_yaml
-
     out: dict[str, object] = {}
     for item in items:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
             raise GasbenchError(f"--set {item!r}: expected KEY=VALUE, e.g. --set sensing.min_range_m=0.5")
-        try:  # a mapping's repeated key is refused, as in a file
-            out[key] = load_yaml(text) if text.strip() else None
-        except yaml.YAMLError as exc:
-            why = str(exc).splitlines()[0] if "duplicate key" in str(exc) else exc.__class__.__name__
-            raise GasbenchError(f"--set {key}: value {text!r} is not valid YAML ({why})") from None
+        out[key] = _yaml_value("--set", key, text)
     return out
+
+
+def _yaml_value(flag: str, key: str, text: str) -> object:
+    """The YAML value ``text`` of ``flag KEY=VALUE`` (None when empty), or an error naming both."""
+    import yaml
+
+    from gasbench.errors import load_yaml
+
+    try:  # a mapping's repeated key is refused, as in a file
+        return load_yaml(text) if text.strip() else None
+    except yaml.YAMLError as exc:
+        why = str(exc).splitlines()[0] if "duplicate key" in str(exc) else exc.__class__.__name__
+        raise GasbenchError(f"{flag} {key}: value {text!r} is not valid YAML ({why})") from None
 
 
 # -- commands -------------------------------------------------------------------------
@@ -196,12 +268,18 @@ def _regions_line(scenario, grid) -> str:
     return f"{n} (4-connected); {int(cut.sum())} free cell(s) cannot be reached from {what}, {then}"
 
 
-def _planning_result(args: argparse.Namespace, scenario=None, problem=None):
+def _cover_options(args: argparse.Namespace) -> dict[str, object]:
+    """The ``--planner-option`` options of ``--planner``, checked (call it before any work)."""
+    return parse_planner_options(args.planner_options, [args.planner]).get(args.planner, {})
+
+
+def _planning_result(args: argparse.Namespace, options: dict[str, object], scenario=None, problem=None):
     from gasbench.pipeline import check_time_limit, plan_scenario
 
     limit = check_time_limit(args.time_limit, "--time-limit")
     scenario = scenario or _scenario_from_args(args)
-    return plan_scenario(scenario, planner=args.planner, tour=args.tour, time_limit=limit, problem=problem)
+    return plan_scenario(scenario, planner=args.planner, tour=args.tour, time_limit=limit, problem=problem,
+                         cover_options=options)
 
 
 def _fresh_dir(path: Path, force: bool = False) -> Path:
@@ -229,6 +307,8 @@ def _print_plan_summary(res) -> None:
     else:  # sensing is free: every cover costs 0 s and the bound counts nothing
         _out(f"lower bound     {cov.lower_bound:.1f} s of sensing (sensing time 0; {kind})")
     _out(f"selected        {cov.n_selected} configurations  [{cov.planner}, {cov.status}]")
+    if p.planner_options:
+        _out(f"planner options {_options_text(p.planner_options)}")
     _out(f"objective       {cov.objective:.1f} s of sensing")
     _out(f"tour            {tour.cost:.1f} s travel  [{tour.method}{', optimal' if tour.optimal else ''}]")
     _out(f"mission time    {p.mission_time_s:.1f} s ({p.mission_time_s / 60:.1f} min)")
@@ -245,8 +325,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from gasbench.grid import save_ros_map
     from gasbench.plots import plot_plan
 
+    options = _cover_options(args)
     out = _fresh_dir(Path(args.out), args.force) if args.out else None  # before the (maybe long) planning
-    res = _planning_result(args)
+    res = _planning_result(args, options)
     _print_plan_summary(res)
     if out is not None:
         save_ros_map(res.problem.grid, out, "grid")
@@ -288,6 +369,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise GasbenchError(f"--workers must be >= 1, got {args.workers}")
     if args.seed is not None and args.seed < 0:
         raise GasbenchError(f"--seed must be >= 0, got {args.seed}")
+    options = _cover_options(args)
     scenario = _scenario_from_args(args)
     n_trials = args.trials or scenario.trials.count
     seed = scenario.trials.seed if args.seed is None else args.seed
@@ -314,7 +396,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seeds_text = ", ".join(map(str, list(unplaced)[:8])) + (", ..." if len(unplaced) > 8 else "")
         print(f"gasbench run: warning: {len(unplaced)} of {n_trials} trials cannot place their leaks (seeds "
               f"{seeds_text}) and will be failed rows: {first}{origin}", file=sys.stderr)
-    res = _planning_result(args, scenario, problem)
+    res = _planning_result(args, options, scenario, problem)
     _print_plan_summary(res)
     import dataclasses
 
@@ -323,7 +405,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     plan.save(out / "plan.json")
     (out / "run.json").write_text(json.dumps({
         "command": ["gasbench", *args.argv], "scenario": scenario.to_dict(), "seed": seed, "trials": n_trials,
-        "planner": args.planner, "tour": args.tour, "workers": args.workers, "versions": package_versions(),
+        "planner": args.planner, "planner_options": plan.planner_options, "tour": args.tour,
+        "workers": args.workers, "versions": package_versions(),
         "started": stamp,
     }, indent=1, default=str))
     seeds = list(range(seed, seed + n_trials))

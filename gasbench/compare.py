@@ -30,7 +30,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -85,10 +85,26 @@ def _check_planners(planners: Sequence[str]) -> list[str]:
     return names
 
 
+def _check_planner_options(names: Sequence[str], options: Mapping[str, Mapping[str, Any]] | None
+                           ) -> dict[str, dict[str, Any]]:
+    """Options per planner, each a planner of ``names`` and checked before any work."""
+    from gasbench.errors import did_you_mean
+    from gasbench.planners.zoo import check_options
+
+    out = {}
+    for name, opts in (options or {}).items():
+        if name not in names:
+            raise GasbenchError(f"planner_options: '{name}' is not compared{did_you_mean(str(name), names)}; "
+                                f"the planners: {', '.join(names)}")
+        out[name] = check_options(name, opts)
+    return out
+
+
 def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, trials: int = 3,
             seed: int | None = None, tour: str = "improved", time_limit: float | None = 60.0, workers: int = 1,
             problem: Any = None, on_event: Callable[[str], None] | None = None,
-            on_planner: Callable[[pd.DataFrame, pd.DataFrame], None] | None = None) -> Comparison:
+            on_planner: Callable[[pd.DataFrame, pd.DataFrame], None] | None = None,
+            planner_options: Mapping[str, Mapping[str, Any]] | None = None) -> Comparison:
     """Plan with every planner and run the same ``trials`` simulated trials on each plan.
 
     Args:
@@ -103,6 +119,8 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
         on_event: called with a one-line progress message after each stage.
         on_planner: called after each planner with the table and the trial rows so far
             (for saving partial results).
+        planner_options: options per planner name (e.g. ``{"conv-spp": {"max_iterations":
+            20}}``), checked before any planning; each plan records its own.
 
     A planner that fails becomes a row with ``status = "error"`` and the message; the
     others go on.
@@ -111,6 +129,7 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
     from gasbench.pipeline import check_time_limit, load_problem, plan_scenario
 
     names = _check_planners(planners)
+    options = _check_planner_options(names, planner_options)
     check_time_limit(time_limit)
     if not isinstance(trials, (int, np.integer)) or trials < 1:
         raise GasbenchError(f"trials must be a whole number >= 1, got {trials!r}")
@@ -137,7 +156,8 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
         row.update({"scenario": scenario.name, "planner": name, "error": ""})  # trials: once they ran
         try:
             t0 = time.perf_counter()
-            res = plan_scenario(scenario, planner=name, tour=tour, time_limit=time_limit, problem=problem)
+            res = plan_scenario(scenario, planner=name, tour=tour, time_limit=time_limit, problem=problem,
+                                cover_options=options.get(name))
             planning = time.perf_counter() - t0
         except Exception as exc:  # a planner's bug must not take the others' results with it
             message = str(exc) if isinstance(exc, GasbenchError) else f"{type(exc).__name__}: {exc}"
@@ -297,7 +317,7 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
 
 def register_cli(sub: argparse._SubParsersAction, commands: dict[str, Callable[[argparse.Namespace], int]]) -> None:
     """Add ``gasbench compare`` to the CLI's subparsers and its handler to ``commands``."""
-    from gasbench.cli import _add_problem_args
+    from gasbench.cli import _add_problem_args, add_planner_option_arg
     from gasbench.planners.tour import TOUR_METHODS
     from gasbench.planners.zoo import planner_names
 
@@ -311,6 +331,7 @@ def register_cli(sub: argparse._SubParsersAction, commands: dict[str, Callable[[
     p.add_argument("--planners", nargs="+", metavar="NAME",
                    help=f"planners to compare (space or comma separated; default {','.join(DEFAULT_PLANNERS)}); "
                         f"available: {', '.join(planner_names())}")
+    add_planner_option_arg(p, several=True)
     p.add_argument("--trials", type=int, default=3, metavar="N", help="trials per planner (default 3)")
     p.add_argument("--seed", type=int, metavar="S", help="seed of the first trial (default: the scenario's)")
     p.add_argument("--tour", default="improved", choices=list(TOUR_METHODS), help="tour method (default improved)")
@@ -329,11 +350,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     from gasbench import package_versions
-    from gasbench.cli import _fresh_dir, _out, _scenario_from_args
+    from gasbench.cli import _fresh_dir, _out, _scenario_from_args, parse_planner_options
 
     planners = ([n for item in args.planners for n in item.split(",") if n] if args.planners
                 else list(DEFAULT_PLANNERS))
     _check_planners(planners)
+    options = parse_planner_options(args.planner_options, planners)
     from gasbench.errors import check_time_limit
 
     check_time_limit(args.time_limit, "--time-limit")
@@ -356,7 +378,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     try:
         result = compare(scenario, planners, trials=args.trials, seed=args.seed, tour=args.tour,
-                         time_limit=args.time_limit, workers=args.workers, on_event=progress, on_planner=save)
+                         time_limit=args.time_limit, workers=args.workers, on_event=progress, on_planner=save,
+                         planner_options=options)
     except KeyboardInterrupt:
         print(f"\ninterrupted: the planners finished so far are in {out / 'comparison.csv'} and trials.csv",
               file=sys.stderr)
@@ -369,7 +392,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     save(result.table, result.trials)
     (out / "run.json").write_text(json.dumps({
         "command": ["gasbench", *getattr(args, "argv", [])], "scenario": scenario.to_dict(), "seeds": list(seeds),
-        "planners": planners, "tour": args.tour, "time_limit": args.time_limit, "versions": package_versions(),
+        "planners": planners, "planner_options": options, "tour": args.tour, "time_limit": args.time_limit,
+        "versions": package_versions(),
         "started": stamp,
     }, indent=1, default=str))
     fig = plot_comparison(result.table, title=f"{scenario.name}: {_trials(len(seeds))} per planner")

@@ -176,7 +176,10 @@ def plan_scenario(
             grid, candidates and pose graph).
         cover_options: keyword options of the planner (e.g. ``{"seed": 3}`` for
             ``random``, the :class:`~gasbench.planners.cover.ConvSPPOptions` fields for
-            ``conv-spp``).
+            ``conv-spp``; see :func:`gasbench.planners.zoo.planner_options`), checked
+            before any work (:func:`gasbench.planners.zoo.check_options`) and recorded
+            in ``plan.planner_options`` (with ``exact``'s ``time_limit`` from
+            ``time_limit`` unless they set it).
         grid_file: the grid file the plan names (``Plan.grid["file"]``).
 
     Returns:
@@ -185,19 +188,20 @@ def plan_scenario(
     from gasbench.planners import zoo
 
     check_time_limit(time_limit)
-    problem = problem or load_problem(scenario)
-    timings = dict(problem.timings)
-    t0 = time.perf_counter()
     opts = dict(cover_options or {})
     if time_limit is not None and planner == "exact":
         opts.setdefault("time_limit", time_limit)
+    zoo.check_options(planner, opts)  # before the grid, candidates and pose graph are built
+    problem = problem or load_problem(scenario)
+    timings = dict(problem.timings)
+    t0 = time.perf_counter()
     cover = zoo.select(problem, planner, **opts)
     timings["cover"] = time.perf_counter() - t0
 
     def tour_of(D: np.ndarray, own: list[int] | None) -> Tour:
         return plan_tour(D, tour, time_limit=time_limit if time_limit is not None else 60.0, order=own)
 
-    return _tour_and_plan(scenario, problem, cover, tour_of, timings, grid_file)
+    return _tour_and_plan(scenario, problem, cover, tour_of, timings, grid_file, opts)
 
 
 def plan_from_order(scenario: Scenario, order: Any, problem: Problem | None = None,
@@ -241,9 +245,9 @@ def plan_from_order(scenario: Scenario, order: Any, problem: Problem | None = No
 
 def _tour_and_plan(scenario: Scenario, problem: Problem, cover: Cover,
                    tour_of: Callable[[np.ndarray, list[int] | None], Tour], timings: dict[str, float],
-                   grid_file: str | None) -> PlanningResult:
+                   grid_file: str | None, planner_options: dict[str, Any] | None = None) -> PlanningResult:
     """The tour over ``cover`` (``tour_of(D, own_order)``, D the travel times [s] between
-    the start and the selection) and the plan along it."""
+    the start and the selection) and the plan along it (recording the planner's options)."""
     t1 = time.perf_counter()
     tour_nodes = np.concatenate([[problem.start], cover.selected]).astype(np.int64)
     dist, pred = problem.graph.shortest(tour_nodes)
@@ -256,6 +260,6 @@ def _tour_and_plan(scenario: Scenario, problem: Problem, cover: Cover,
         scenario=scenario.name, grid=problem.grid, cands=problem.cands, graph=problem.graph, cover=cover,
         tour=tr, start_node=problem.start, dist_pred=(dist, pred), tour_nodes=tour_nodes,
         sensing_time=scenario.sensing.sensing_time, radius_m=scenario.sensing.radius_m,
-        grid_file=grid_file, timings=timings,
+        grid_file=grid_file, timings=timings, planner_options=planner_options,
     )
     return PlanningResult(problem, cover, tr, plan)

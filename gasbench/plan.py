@@ -9,6 +9,7 @@ frame of the planning grid)::
 
     {"schema": "gasbench.plan/1",
      "scenario": str, "planner": str, "tour_method": str,
+     "planner_options": {option: value},  # what the planner was given; files without it: {}
      "grid": {"file": "grid.yaml" | null, "fingerprint": str | null, "shape": [rows, cols],
               "cell_size": float, "origin": [x, y]},
      "sensing": {"n_headings": int, "radius_m": float, "fov_rad": float, "sensing_time_s": float,
@@ -23,6 +24,11 @@ frame of the planning grid)::
      "bounds": {"cover_lower_bound_s": float | null, "cover_objective_s": float, "cover_status": str,
                 "tour_lower_bound_s": float | null, "tour_optimal": bool, "selected": int},
      "timings": {stage: seconds}}
+
+``planner_options`` are the keyword options the planner ran with (``--planner-option``,
+a sweep spec's ``planner_options``, ``plan_scenario(cover_options=...)``), as JSON
+values (numpy values as numbers and lists, anything else as its ``repr``); :meth:`Plan.load`
+checks that it is a JSON object.
 
 ``bounds`` reports what the planners proved (a bound that is not finite is written as
 null; ``selected`` is the number of configurations); :meth:`Plan.load` only checks that
@@ -104,6 +110,7 @@ class Plan:
     return_time_s: float
     bounds: dict[str, Any]
     timings: dict[str, float]
+    planner_options: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def travel_time_s(self) -> float:
@@ -125,7 +132,8 @@ class Plan:
         return {
             "schema": SCHEMA,
             "scenario": self.scenario, "planner": self.planner, "tour_method": self.tour_method,
-            "grid": self.grid, "sensing": self.sensing, "motion": self.motion, "start": self.start,
+            "planner_options": self.planner_options, "grid": self.grid, "sensing": self.sensing,
+            "motion": self.motion, "start": self.start,
             "steps": [{**dataclasses.asdict(s), "path": [list(p) for p in s.path]} for s in self.steps],
             "return_path": [list(p) for p in self.return_path], "return_time_s": self.return_time_s,
             "totals": {"travel_time_s": self.travel_time_s, "sensing_time_s": self.sensing_time_s,
@@ -150,7 +158,7 @@ class Plan:
         if d.get("schema") != SCHEMA:
             raise GasbenchError(f"{where}: schema {d.get('schema')!r} is not {SCHEMA!r}")
         v = _Validator(where)
-        v.keys("", d, _TOP_KEYS, optional=("totals",))
+        v.keys("", d, _TOP_KEYS, optional=("totals", "planner_options"))
         for key in ("scenario", "planner", "tour_method"):
             v.string(key, d[key])
         rows, cols = v.grid(d["grid"])
@@ -178,6 +186,7 @@ class Plan:
         v.consistent(d, steps, return_path, return_time)
         if not isinstance(d["bounds"], dict):
             raise v.fail("bounds", d["bounds"], "a JSON object (the planners' bounds)")
+        v.keys("planner_options", d.get("planner_options", {}), ())
         v.keys("timings", d["timings"], ())
         for key, value in d["timings"].items():
             v.number(f"timings.{key}", value, low=0.0, unit="s")
@@ -185,6 +194,7 @@ class Plan:
             scenario=d["scenario"], planner=d["planner"], tour_method=d["tour_method"], grid=d["grid"],
             sensing=d["sensing"], motion=d["motion"], start=d["start"], steps=steps,
             return_path=return_path, return_time_s=return_time, bounds=d["bounds"], timings=d["timings"],
+            planner_options=d.get("planner_options", {}),
         )
 
     @classmethod
@@ -437,10 +447,12 @@ def build_plan(
     radius_m: float,
     grid_file: str | None = None,
     timings: dict[str, float] | None = None,
+    planner_options: dict[str, Any] | None = None,
 ) -> Plan:
     """Assemble a :class:`Plan` from the stages' outputs.
 
     Args:
+        planner_options: the options the planner ran with (recorded as JSON values).
         tour_nodes: pose-graph node of each tour node (index 0 = the start pose).
         dist_pred: (distances, predecessors) from :meth:`PoseGraph.shortest` over
             ``tour_nodes`` as sources.
@@ -484,8 +496,24 @@ def build_plan(
         bounds={"cover_lower_bound_s": _finite(cover.lower_bound), "cover_objective_s": cover.objective,
                 "cover_status": str(cover.status), "tour_lower_bound_s": _finite(tour.lower_bound),
                 "tour_optimal": bool(tour.optimal), "selected": int(cover.n_selected)},
-        timings=dict(timings or {}),
+        timings=dict(timings or {}), planner_options=_plain(dict(planner_options or {})),
     )
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as a JSON value: numpy scalars and arrays as numbers and lists, tuples as
+    lists, mappings with string keys; anything else JSON cannot hold as its ``repr``."""
+    if isinstance(value, np.ndarray | np.generic):
+        return _plain(value.tolist())
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, str):
+        return str(value)  # a StrEnum (e.g. an LP back end) as its plain name
+    if value is None or isinstance(value, bool | int | float):
+        return value
+    return repr(value)
 
 
 def _finite(v: float) -> float | None:

@@ -42,7 +42,9 @@ __all__ = [
     "CoverPlanner",
     "CoverStatus",
     "LPBackend",
+    "check_options",
     "conv_spp",
+    "conv_spp_options",
     "exact_cover",
     "greedy_cover",
     "plan_cover",
@@ -174,7 +176,7 @@ class ConvSPPOptions:
         need(self.ilp_node_limit is None or (whole(self.ilp_node_limit) and 0 <= self.ilp_node_limit < 2**31),
              "ilp_node_limit", f"None or an integer in [0, {2**31 - 1}] (HiGHS's mip_max_nodes)")
         need(real(self.ilp_time_limit) and self.ilp_time_limit > 0, "ilp_time_limit",
-             "a number of seconds > 0 (inf for none)")
+             "a number of seconds > 0 (inf for none), written .inf in YAML")
         need(isinstance(self.cvxpy_solver, str) and bool(self.cvxpy_solver), "cvxpy_solver",
              "a cvxpy solver name, e.g. 'HIGHS' or 'CLARABEL'")
 
@@ -463,7 +465,9 @@ def plan_cover(V: sp.spmatrix, cost: np.ndarray, planner: str | CoverPlanner = C
     return fn(V, cost, **options)
 
 
-def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
+def conv_spp_options(**kw: Any) -> ConvSPPOptions:
+    """The :class:`ConvSPPOptions` of keyword options (``backend`` may be its name), checked:
+    a :class:`GasbenchError` names an unknown option or a bad value and what is allowed."""
     fields = {f.name for f in dataclasses.fields(ConvSPPOptions)}
     bad = set(kw) - fields
     if bad:
@@ -474,7 +478,30 @@ def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
         except ValueError:
             raise GasbenchError(f"conv-spp: unknown LP backend {kw['backend']!r}; allowed: "
                                 f"{', '.join(LPBackend)}") from None
-    return conv_spp(V, cost, ConvSPPOptions(**kw))
+    return ConvSPPOptions(**kw)
+
+
+def check_options(planner: str | CoverPlanner, options: dict[str, Any]) -> None:
+    """Check a cover planner's options before it runs (names and values), with the errors
+    :func:`plan_cover` would raise; the exact planner's ``warm_start`` indices are checked
+    against the candidates when it runs."""
+    from gasbench.planners.exact import check_solver_options, check_warm_start
+
+    key = CoverPlanner(planner)
+    if key == CoverPlanner.CONV_SPP:
+        conv_spp_options(**options)
+        return
+    allowed = [n for n in inspect.signature(COVER_PLANNERS[key]).parameters if n not in ("V", "cost")]
+    bad = sorted(set(options) - set(allowed))
+    if bad:
+        raise GasbenchError(f"{key.value}: unknown option(s) {bad}; allowed: {allowed}")
+    if key == CoverPlanner.EXACT:
+        check_solver_options(**{k: v for k, v in options.items() if k != "warm_start"})
+        check_warm_start(options.get("warm_start"))
+
+
+def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
+    return conv_spp(V, cost, conv_spp_options(**kw))
 
 
 COVER_PLANNERS: dict[CoverPlanner, Callable[..., Cover]] = {

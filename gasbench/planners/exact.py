@@ -42,7 +42,7 @@ from gasbench.planners.greedy import greedy_core
 from gasbench.planners.lp import cover_mip, highs, pass_cover_model, status_name
 from gasbench.planners.reduce import Reduced, reduce_cover, visibility_matrix
 
-__all__ = ["ExactResult", "integer_scale", "solve_exact"]
+__all__ = ["ExactResult", "check_solver_options", "check_warm_start", "integer_scale", "solve_exact"]
 
 _TOL = 1e-6
 
@@ -146,6 +146,33 @@ def _mip(A: sp.csc_matrix, cost: np.ndarray, start: np.ndarray, time_limit: floa
     return (None if x is None else x > 0.5), bound, st, nodes
 
 
+def check_solver_options(time_limit: float = 300.0, mip_gap: float = 0.0, threads: int = 1) -> None:
+    """Refuse solver settings HiGHS would misread: a time limit [s] that is not finite and
+    > 0 (NaN reads as none, a negative one stops at once), a gap outside [0, 1), and a
+    thread count that is not a whole number >= 1 (HiGHS silently replaces it by its
+    default, so a run would not be single-threaded and deterministic as asked)."""
+    check_time_limit(time_limit)
+    if isinstance(mip_gap, bool) or not (isinstance(mip_gap, numbers.Real) and 0 <= mip_gap < 1):
+        raise GasbenchError(f"mip_gap must be a number in [0, 1), got {mip_gap!r}")
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
+        raise GasbenchError(f"threads must be a whole number >= 1, got {threads!r}")
+
+
+def check_warm_start(warm_start: Any, n: int | None = None) -> None:
+    """Refuse a warm start that is not candidate indices: whole numbers >= 0 (and < ``n``,
+    the number of candidates, when given), which would otherwise be truncated or dropped
+    without a word.  None (no warm start) passes."""
+    if warm_start is None:
+        return
+    ws = np.asarray(warm_start)
+    if ws.ndim != 1 or not (ws.size == 0 or np.issubdtype(ws.dtype, np.integer)):
+        raise GasbenchError(f"warm_start must be a list of candidate indices (whole numbers), got {warm_start!r}")
+    bad = ws[(ws < 0) | (ws >= (n if n is not None else np.inf))]
+    if bad.size:
+        allowed = f"0..{n - 1}" if n is not None else ">= 0"
+        raise GasbenchError(f"warm_start holds {int(bad[0])}, which is no candidate index ({allowed})")
+
+
 def solve_exact(V: sp.spmatrix, cost: np.ndarray, time_limit: float = 300.0, mip_gap: float = 0.0,
                 warm_start: np.ndarray | None = None, threads: int = 1) -> ExactResult:
     """Solve the cover ILP exactly (or to ``mip_gap``) within ``time_limit``.
@@ -165,11 +192,10 @@ def solve_exact(V: sp.spmatrix, cost: np.ndarray, time_limit: float = 300.0, mip
         InfeasibleError: a cell is seen by no candidate.
     """
     t0 = time.perf_counter()
-    check_time_limit(time_limit)  # HiGHS reads NaN as no limit, and a negative one stops at once
-    if isinstance(mip_gap, bool) or not (isinstance(mip_gap, numbers.Real) and 0 <= mip_gap < 1):
-        raise GasbenchError(f"mip_gap must be a number in [0, 1), got {mip_gap!r}")
+    check_solver_options(time_limit, mip_gap, threads)
     deadline = t0 + float(time_limit)
     V = visibility_matrix(V)
+    check_warm_start(warm_start, V.shape[1])
     cost = np.asarray(cost, dtype=float)
     if cost.shape != (V.shape[1],):
         raise ValueError(f"cost has shape {cost.shape}, expected ({V.shape[1]},)")

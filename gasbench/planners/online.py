@@ -33,16 +33,38 @@ if TYPE_CHECKING:
     from gasbench.envs.inspection import InspectionEnv
     from gasbench.pipeline import Problem
 
-__all__ = ["NBS_WEIGHTS", "lawnmower", "lawnmower_route", "next_best_smell", "random_cover", "rollout"]
+__all__ = ["NBS_WEIGHTS", "OPTIONS", "check_options", "lawnmower", "lawnmower_route", "next_best_smell",
+           "random_cover", "rollout"]
 
 #: Default criterion weights of next-best-smell: travel time, information gain, sensing time.
 NBS_WEIGHTS = {"travel": 0.4, "gain": 0.5, "sensing": 0.1}
 
+#: The options each baseline takes (see its docstring).
+OPTIONS: dict[str, tuple[str, ...]] = {
+    "next-best-smell": ("weights",),
+    "lawnmower": ("lane_spacing_m", "stop_spacing_m"),
+    "random": ("seed",),
+}
 
-def _check_opts(planner: str, opts: dict[str, Any], allowed: set[str]) -> None:
-    bad = set(opts) - allowed
+
+def _check_opts(planner: str, opts: dict[str, Any]) -> None:
+    allowed = OPTIONS[planner]
+    bad = set(opts) - set(allowed)
     if bad:
         raise GasbenchError(f"{planner}: unknown option(s) {sorted(bad)}; allowed: {sorted(allowed) or 'none'}")
+
+
+def check_options(planner: str, opts: dict[str, Any]) -> None:
+    """Check the options of the baseline ``planner`` (a key of :data:`OPTIONS`) before it
+    runs: the names, then the values, with the planner's own errors."""
+    _check_opts(planner, opts)
+    if planner == "next-best-smell":
+        _nbs_weights(opts)
+    elif planner == "lawnmower":
+        for name in OPTIONS["lawnmower"]:
+            _spacing(name, opts.get(name))
+    else:
+        _seed(opts)
 
 
 def rollout(problem: Problem, choose: Callable[[InspectionEnv, dict[str, Any]], int | None], planner: str,
@@ -97,6 +119,23 @@ def _normalised(values: np.ndarray, larger_is_better: bool) -> np.ndarray:
     return u if larger_is_better else 1.0 - u
 
 
+def _nbs_weights(opts: dict[str, Any]) -> dict[str, float]:
+    """The criterion weights of next-best-smell: :data:`NBS_WEIGHTS` updated by ``opts["weights"]``."""
+    _check_opts("next-best-smell", opts)
+    w = dict(NBS_WEIGHTS)
+    given = {} if opts.get("weights") is None else opts["weights"]
+    if not isinstance(given, dict) or set(given) - set(w):
+        raise GasbenchError(f"next-best-smell: weights must be a dict with keys among {sorted(w)}, got {given!r}")
+    try:
+        w.update({k: float(v) for k, v in given.items()})
+    except (TypeError, ValueError):
+        raise GasbenchError(f"next-best-smell: weights must be numbers, got {given!r}") from None
+    if not all(math.isfinite(v) and v >= 0 for v in w.values()) or not 0 < sum(w.values()) < math.inf:
+        raise GasbenchError(f"next-best-smell: weights must be finite, >= 0, not all zero and of a finite sum, "
+                            f"got {w}")
+    return w
+
+
 def next_best_smell(problem: Problem, **opts: Any) -> Cover:
     """Next-best-smell: repeatedly go to the candidate of highest global utility.
 
@@ -113,18 +152,7 @@ def next_best_smell(problem: Problem, **opts: Any) -> Cover:
         weights: ``{"travel": w_t, "gain": w_g, "sensing": w_s}`` (non-negative, not all
             zero; missing keys take :data:`NBS_WEIGHTS`).
     """
-    _check_opts("next-best-smell", opts, {"weights"})
-    w = dict(NBS_WEIGHTS)
-    given = {} if opts.get("weights") is None else opts["weights"]
-    if not isinstance(given, dict) or set(given) - set(w):
-        raise GasbenchError(f"next-best-smell: weights must be a dict with keys among {sorted(w)}, got {given!r}")
-    try:
-        w.update({k: float(v) for k, v in given.items()})
-    except (TypeError, ValueError):
-        raise GasbenchError(f"next-best-smell: weights must be numbers, got {given!r}") from None
-    if not all(math.isfinite(v) and v >= 0 for v in w.values()) or not 0 < sum(w.values()) < math.inf:
-        raise GasbenchError(f"next-best-smell: weights must be finite, >= 0, not all zero and of a finite sum, "
-                            f"got {w}")
+    w = _nbs_weights(opts)
     cost = np.asarray(problem.cost, dtype=float)
 
     def choose(env: InspectionEnv, info: dict[str, Any]) -> int | None:
@@ -145,6 +173,16 @@ def next_best_smell(problem: Problem, **opts: Any) -> Cover:
 
 # -- lawnmower ------------------------------------------------------------------------------
 
+def _spacing(name: str, value: Any, default: float = 1.0) -> float:
+    """A lawnmower spacing [m]: ``value``, or ``default`` (the sensing radius) when None."""
+    if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float, np.number))):
+        raise GasbenchError(f"lawnmower: {name} must be a number of metres, got {value!r}")
+    metres = default if value is None else float(value)
+    if not (math.isfinite(metres) and metres > 0):
+        raise GasbenchError(f"lawnmower: {name}: the spacing must be finite and > 0 m, got {metres}")
+    return metres
+
+
 def lawnmower_route(problem: Problem, lane_spacing_m: float | None = None,
                     stop_spacing_m: float | None = None) -> list[int]:
     """The predefined boustrophedon survey: candidates in visiting order.
@@ -159,14 +197,8 @@ def lawnmower_route(problem: Problem, lane_spacing_m: float | None = None,
     grid, graph = problem.grid, problem.graph
     H = graph.n_headings
     r_m = problem.scenario.sensing.radius_m
-    spacings = []
-    for name, value in (("lane_spacing_m", lane_spacing_m), ("stop_spacing_m", stop_spacing_m)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float, np.number))):
-            raise GasbenchError(f"lawnmower: {name} must be a number of metres, got {value!r}")
-        spacings.append(r_m if value is None else float(value))
-    lane_m, stop_m = spacings
-    if not (math.isfinite(lane_m) and math.isfinite(stop_m) and lane_m > 0 and stop_m > 0):
-        raise GasbenchError(f"lawnmower: lane and stop spacing must be finite and > 0 m, got {lane_m}, {stop_m}")
+    lane_m = _spacing("lane_spacing_m", lane_spacing_m, r_m)
+    stop_m = _spacing("stop_spacing_m", stop_spacing_m, r_m)
     d_lane = max(1, round(lane_m / grid.cell_size))
     d_stop = max(1, round(stop_m / grid.cell_size))
     free = grid.free
@@ -211,7 +243,7 @@ def lawnmower(problem: Problem, **opts: Any) -> Cover:
         lane_spacing_m: distance between lanes [m] (default: the sensing radius).
         stop_spacing_m: distance between scan stops on a lane [m] (default: the radius).
     """
-    _check_opts("lawnmower", opts, {"lane_spacing_m", "stop_spacing_m"})
+    _check_opts("lawnmower", opts)
     route = lawnmower_route(problem, opts.get("lane_spacing_m"), opts.get("stop_spacing_m"))
     H = problem.graph.n_headings
     cells = problem.cands.cells
@@ -254,6 +286,15 @@ def lawnmower(problem: Problem, **opts: Any) -> Cover:
 
 # -- random ---------------------------------------------------------------------------------
 
+def _seed(opts: dict[str, Any]) -> int:
+    """The random planner's seed (default 0), a whole number >= 0."""
+    _check_opts("random", opts)
+    seed = opts.get("seed", 0)
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise GasbenchError(f"random: seed must be a whole number >= 0, got {seed!r}")
+    return int(seed)
+
+
 def random_cover(problem: Problem, **opts: Any) -> Cover:
     """Random valid configurations: uniformly among those that still add coverage.
 
@@ -261,10 +302,7 @@ def random_cover(problem: Problem, **opts: Any) -> Cover:
         seed: seed of the planner's own generator (default 0); the rest of gasbench
             is unaffected.
     """
-    _check_opts("random", opts, {"seed"})
-    seed = opts.get("seed", 0)
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise GasbenchError(f"random: seed must be a whole number >= 0, got {seed!r}")
+    seed = _seed(opts)
     rng = np.random.default_rng(int(seed))
 
     def choose(env: InspectionEnv, info: dict[str, Any]) -> int | None:

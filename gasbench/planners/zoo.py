@@ -9,15 +9,19 @@ compare`` and tests list the same options.
 
 A planner of one's own is a function ``planner(problem, **options) -> Cover`` added with
 :func:`register_planner`; :func:`select` (hence ``plan_scenario``, ``compare`` and the
-sweeps) checks the cover it returns.  The CLI lists it once the module that registers
+sweeps) checks the cover it returns.  :func:`check_options` checks a planner's options
+before any work: their names against :func:`planner_options` (a built-in planner's
+documented options, a plug-in's keyword parameters; one taking ``**options`` takes any)
+and, for the built-in planners, their values.  The CLI lists it once the module that registers
 it is imported, e.g. from a script that then calls :func:`gasbench.cli.main`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,8 +32,8 @@ from gasbench.planners.cover import Cover, CoverPlanner, plan_cover
 if TYPE_CHECKING:
     from gasbench.pipeline import Problem
 
-__all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "planner", "planner_names", "register_planner",
-           "select"]
+__all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "check_option_names", "check_options", "planner",
+           "planner_names", "planner_options", "register_planner", "select"]
 
 
 def _cover_planner(name: str) -> Callable[..., Cover]:
@@ -204,11 +208,85 @@ def _import_plugin(name: str, source: str) -> Any:
                             "FILE.py:FUNCTION") from None
 
 
-def select(problem: Problem, name: str, **opts: Any) -> Cover:
-    """Run planner ``name`` (see :func:`planner`) on ``problem`` with ``opts``; the cover
-    is checked (see :func:`register_planner`).
+def _built_in_options() -> dict[str, tuple[str, ...]]:
+    from gasbench.planners import online
+    from gasbench.planners.cover import COVER_PLANNERS, ConvSPPOptions
+
+    out = {CoverPlanner.CONV_SPP.value: tuple(f.name for f in dataclasses.fields(ConvSPPOptions))}
+    for key in (CoverPlanner.EXACT, CoverPlanner.GREEDY):
+        out[key.value] = tuple(n for n in inspect.signature(COVER_PLANNERS[key]).parameters if n not in ("V", "cost"))
+    return {**out, **online.OPTIONS}
+
+
+def _signature_options(fn: Callable[..., Any]) -> tuple[str, ...] | None:
+    """The keyword parameters of ``fn`` after its first (the problem); None when it takes
+    ``**options`` or has no signature to read."""
+    try:
+        params = list(inspect.signature(fn).parameters.values())
+    except (TypeError, ValueError):
+        return None
+    kinds = inspect.Parameter
+    if any(p.kind is kinds.VAR_KEYWORD for p in params):
+        return None
+    if params and params[0].kind in (kinds.POSITIONAL_ONLY, kinds.POSITIONAL_OR_KEYWORD):
+        params = params[1:]
+    return tuple(p.name for p in params if p.kind in (kinds.POSITIONAL_OR_KEYWORD, kinds.KEYWORD_ONLY))
+
+
+def planner_options(name: str) -> tuple[str, ...] | None:
+    """The names of the options planner ``name`` takes: a built-in planner's documented
+    ones (conv-SPP's :class:`~gasbench.planners.cover.ConvSPPOptions` fields, the exact
+    solver's keyword arguments, ...), else the keyword parameters of its function; None
+    when it takes any (a function with ``**options``)."""
+    fn = planner(name)
+    if name in _BUILT_IN:
+        return _built_in_options()[name]
+    return _signature_options(fn)
+
+
+def check_option_names(name: str, keys: Any) -> None:
+    """Refuse an option planner ``name`` does not take, naming the option, the planner
+    and the options it takes (with a did-you-mean)."""
+    allowed = planner_options(name)
+    if allowed is None:
+        return
+    for key in keys:
+        if key not in allowed:
+            takes = f"it takes {', '.join(allowed)}" if allowed else "it takes no options"
+            raise GasbenchError(f"planner '{name}': unknown option {str(key)!r}{did_you_mean(str(key), allowed)}; "
+                                f"{takes}")
+
+
+def check_options(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` of planner ``name`` as a dict, checked before any work: the names (see
+    :func:`check_option_names`), then a built-in planner's values, with its own errors
+    (e.g. ``conv-spp option max_iterations=0; allowed: an integer >= 1``).
 
     Raises:
-        GasbenchError: unknown planner, or a cover that is malformed or misses free cells.
+        GasbenchError: an unknown planner, an option it does not take, or a bad value.
     """
+    if not isinstance(options, Mapping):
+        raise GasbenchError(f"planner '{name}': options must map option names to values, got {options!r}")
+    opts = dict(options)
+    check_option_names(name, opts)
+    if name in ONLINE_PLANNERS:
+        from gasbench.planners import online
+
+        online.check_options(name, opts)
+    elif name in _BUILT_IN:
+        from gasbench.planners.cover import check_options as check_cover_options
+
+        check_cover_options(name, opts)
+    return opts
+
+
+def select(problem: Problem, name: str, **opts: Any) -> Cover:
+    """Run planner ``name`` (see :func:`planner`) on ``problem`` with ``opts`` (checked
+    first, see :func:`check_options`); the cover is checked (see :func:`register_planner`).
+
+    Raises:
+        GasbenchError: unknown planner or option, a bad option value, or a cover that is
+            malformed or misses free cells.
+    """
+    check_options(name, opts)
     return check_cover(name, planner(name)(problem, **opts), problem)

@@ -1,0 +1,198 @@
+"""Planner options: --planner-option on plan/run/compare, their checks before any work,
+and their record in plan.json and run.json."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from gasbench import pipeline
+from gasbench.cli import main, parse_planner_options
+from gasbench.errors import GasbenchError
+from gasbench.pipeline import load_problem, plan_scenario
+from gasbench.plan import Plan
+from gasbench.planners import zoo
+from gasbench.planners.cover import ConvSPPOptions
+from gasbench.scenario import load_scenario
+
+CONV_SPP_OPTIONS = tuple(f.name for f in dataclasses.fields(ConvSPPOptions))
+
+
+@pytest.fixture(scope="module")
+def random8():
+    return load_problem(load_scenario("random-8"))
+
+
+# -- which options a planner takes ------------------------------------------------------
+
+def test_each_built_in_planner_lists_the_options_it_takes():
+    assert zoo.planner_options("conv-spp") == CONV_SPP_OPTIONS
+    assert zoo.planner_options("exact") == ("time_limit", "mip_gap", "warm_start", "threads")
+    assert zoo.planner_options("greedy") == ()
+    assert zoo.planner_options("random") == ("seed",)
+    assert zoo.planner_options("lawnmower") == ("lane_spacing_m", "stop_spacing_m")
+    assert zoo.planner_options("next-best-smell") == ("weights",)
+
+
+def test_unknown_option_names_the_option_the_planner_and_what_it_takes():
+    with pytest.raises(GasbenchError) as info:
+        zoo.check_options("conv-spp", {"max_iteration": 1})
+    assert str(info.value) == ("planner 'conv-spp': unknown option 'max_iteration' (did you mean "
+                               f"'max_iterations'?); it takes {', '.join(CONV_SPP_OPTIONS)}")
+    with pytest.raises(GasbenchError, match=r"^planner 'greedy': unknown option 'seed'; it takes no options$"):
+        zoo.check_options("greedy", {"seed": 1})
+
+
+def _plugin(tmp_path):
+    f = tmp_path / "mine.py"
+    f.write_text("from gasbench.planners.zoo import select\n\n"
+                 "def anything(problem, **options):\n    return select(problem, 'greedy')\n\n"
+                 "def fixed(problem, k=1, *, depth=2):\n    return select(problem, 'greedy')\n")
+    return f
+
+
+def test_a_plug_in_takes_its_keyword_parameters_or_anything_with_kwargs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    _plugin(tmp_path)
+    before = dict(zoo.PLANNERS)
+    try:
+        assert zoo.planner_options("mine.py:anything") is None
+        assert zoo.check_options("mine.py:anything", {"whatever": [1, 2]}) == {"whatever": [1, 2]}
+        assert zoo.planner_options("mine.py:fixed") == ("k", "depth")
+        with pytest.raises(GasbenchError, match=r"planner 'mine.py:fixed': unknown option 'dept' \(did you mean "
+                                                r"'depth'\?\); it takes k, depth"):
+            zoo.check_options("mine.py:fixed", {"dept": 3})
+    finally:
+        zoo.PLANNERS.clear()
+        zoo.PLANNERS.update(before)
+
+
+@pytest.mark.parametrize(("planner", "options", "says"), [
+    ("conv-spp", {"max_iterations": 0}, "conv-spp option max_iterations=0; allowed: an integer >= 1"),
+    ("conv-spp", {"tau": float("nan")}, "conv-spp option tau=nan; allowed: a number in (0, 1)"),
+    ("conv-spp", {"backend": "higs"}, "conv-spp: unknown LP backend 'higs'"),
+    ("exact", {"time_limit": -1.0}, "time_limit must be a finite number of seconds > 0"),
+    ("exact", {"mip_gap": float("nan")}, "mip_gap must be a number in [0, 1)"),
+    ("exact", {"threads": 0}, "threads must be a whole number >= 1, got 0"),       # HiGHS: silently its default
+    ("exact", {"threads": 2.5}, "threads must be a whole number >= 1, got 2.5"),
+    ("exact", {"warm_start": [1.5]}, "warm_start must be a list of candidate indices"),  # was truncated to 1
+    ("exact", {"warm_start": [-1]}, "warm_start holds -1, which is no candidate index (>= 0)"),
+    ("random", {"seed": -1}, "random: seed must be a whole number >= 0"),
+    ("lawnmower", {"stop_spacing_m": float("nan")}, "lawnmower: stop_spacing_m: the spacing must be finite"),
+    ("next-best-smell", {"weights": {"travel": -1}}, "next-best-smell: weights must be finite, >= 0"),
+])
+def test_a_bad_value_gets_the_planners_own_error_before_any_work(planner, options, says, monkeypatch):
+    def no_work(*args, **kwargs):
+        raise AssertionError("the problem was built before the options were checked")
+
+    monkeypatch.setattr(pipeline, "load_problem", no_work)
+    with pytest.raises(GasbenchError) as info:
+        plan_scenario(load_scenario("random-8"), planner=planner, cover_options=options)
+    assert says in str(info.value)
+
+
+def test_an_unknown_option_is_refused_before_the_problem_is_built(monkeypatch):
+    monkeypatch.setattr(pipeline, "load_problem", lambda *a, **k: pytest.fail("built the problem"))
+    with pytest.raises(GasbenchError, match="unknown option 'sed'"):
+        plan_scenario(load_scenario("random-8"), planner="random", cover_options={"sed": 3})
+
+
+def test_a_warm_start_beyond_the_candidates_is_refused(random8):
+    with pytest.raises(GasbenchError, match=rf"warm_start holds {random8.cands.n}, which is no candidate index "
+                                            rf"\(0..{random8.cands.n - 1}\)"):
+        zoo.select(random8, "exact", warm_start=[0, random8.cands.n])
+
+
+# -- what the options do, and where they are recorded ------------------------------------
+
+def test_conv_spp_iteration_cap_from_the_command_line_changes_the_plan(random8):
+    """``--planner-option max_iterations=1`` reaches Algorithm 1: one LP, a trace of one."""
+    default = plan_scenario(random8.scenario, problem=random8)
+    assert len(default.cover.trace) > 1
+    options = parse_planner_options(["max_iterations=1"], ["conv-spp"])
+    assert options == {"conv-spp": {"max_iterations": 1}}
+    capped = plan_scenario(random8.scenario, problem=random8, cover_options=options["conv-spp"])
+    assert len(capped.cover.trace) == 1 and capped.cover.info["iterations"] == 1
+    assert capped.plan.planner_options == {"max_iterations": 1} and default.plan.planner_options == {}
+
+
+def test_plan_cli_records_the_options_and_plan_json_round_trips(tmp_path, capsys):
+    out = tmp_path / "p"
+    assert main(["plan", "random-8", "--planner-option", "max_iterations=1", "--planner-option",
+                 "ilp_node_limit=null", "--planner-option", "backend=highs-full", "--out", str(out)]) == 0
+    assert "planner options max_iterations=1, ilp_node_limit=None, backend='highs-full'" in capsys.readouterr().out
+    data = json.loads((out / "plan.json").read_text())
+    assert data["planner_options"] == {"max_iterations": 1, "ilp_node_limit": None, "backend": "highs-full"}
+    plan = Plan.load(out / "plan.json")
+    assert plan.planner_options == data["planner_options"]
+    assert Plan.from_dict(plan.to_dict()) == plan
+
+
+def test_plan_json_holds_options_as_json_values_and_checks_them(random8, tmp_path):
+    res = plan_scenario(random8.scenario, planner="exact", problem=random8, time_limit=5.0,
+                        cover_options={"warm_start": np.array([0, 1]), "threads": np.int64(1)})
+    assert res.plan.planner_options == {"warm_start": [0, 1], "threads": 1, "time_limit": 5.0}
+    back = Plan.load(res.plan.save(tmp_path / "plan.json"))
+    assert back == res.plan
+    data = res.plan.to_dict()
+    del data["planner_options"]  # plans from before the options: none
+    assert Plan.from_dict(data).planner_options == {}
+    data["planner_options"] = [1]
+    with pytest.raises(GasbenchError, match="planner_options = \\[1\\] is not allowed; expected a JSON object"):
+        Plan.from_dict(data)
+
+
+def test_run_json_records_the_planner_options(tmp_path):
+    out = tmp_path / "r"
+    assert main(["run", "random-8", "--set", "sensing.radius_m=4", "--trials", "1", "--planner", "random",
+                 "--planner-option", "seed=4", "--out", str(out)]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["planner"] == "random" and run["planner_options"] == {"seed": 4}
+    assert Plan.load(out / "plan.json").planner_options == {"seed": 4}
+
+
+# -- the command line's parsing ------------------------------------------------------------
+
+def test_option_values_are_yaml_and_each_option_is_given_once():
+    got = parse_planner_options(["weights={travel: 1, gain: 0}", "seed=3", "tau=0.5"],
+                                ["next-best-smell", "random", "conv-spp"])
+    assert got == {"next-best-smell": {"weights": {"travel": 1, "gain": 0}}, "random": {"seed": 3},
+                   "conv-spp": {"tau": 0.5}}
+    with pytest.raises(GasbenchError, match="option 'seed' of planner 'random' is given twice"):
+        parse_planner_options(["seed=1", "random.seed=2"], ["random"])
+    with pytest.raises(GasbenchError, match=r"expected KEY=VALUE or PLANNER\.KEY=VALUE"):
+        parse_planner_options(["max_iterations"], ["conv-spp"])
+    with pytest.raises(GasbenchError, match=r"--planner-option weights: value .* is not valid YAML"):
+        parse_planner_options(["weights={travel: 1"], ["next-best-smell"])
+
+
+def test_compare_options_go_to_the_planners_that_take_them_or_the_one_named():
+    planners = ["conv-spp", "exact", "random"]
+    assert parse_planner_options(["seed=3"], planners) == {"random": {"seed": 3}}
+    assert parse_planner_options(["exact.time_limit=5", "mip_gap=0.1"], planners) == {
+        "exact": {"time_limit": 5, "mip_gap": 0.1}}
+    with pytest.raises(GasbenchError, match=r"no planner here takes option 'sed' \(did you mean 'seed'\?\); their "
+                                            r"options: conv-spp: max_iterations, .*; exact: time_limit, .*; random: "
+                                            r"seed$"):
+        parse_planner_options(["sed=3"], planners)
+    with pytest.raises(GasbenchError, match="planner 'greedy' is not planned here; the planners: conv-spp, exact"):
+        parse_planner_options(["greedy.seed=3"], planners)
+    with pytest.raises(GasbenchError, match="planner 'conv-spp': unknown option 'seed'"):
+        parse_planner_options(["conv-spp.seed=3"], planners)
+
+
+def test_compare_checks_every_planners_options_before_planning(monkeypatch, capsys, tmp_path):
+    from gasbench.compare import compare
+
+    monkeypatch.setattr(pipeline, "load_problem", lambda *a, **k: pytest.fail("built the problem"))
+    with pytest.raises(GasbenchError, match="planner_options: 'greedy' is not compared"):
+        compare(load_scenario("random-8"), ["conv-spp", "random"], planner_options={"greedy": {}})
+    with pytest.raises(GasbenchError, match="random: seed must be a whole number >= 0"):
+        compare(load_scenario("random-8"), ["conv-spp", "random"], planner_options={"random": {"seed": -2}})
+    assert main(["compare", "random-8", "--planners", "conv-spp,random", "--planner-option", "seed=-2",
+                 "--out", str(tmp_path / "c")]) == 2
+    assert "random: seed must be a whole number >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()  # refused before the run folder was made
