@@ -12,6 +12,9 @@ over any scenario field by dotted path, planners, seeds and the task kind::
       map.random.seed: {start: 0, stop: 9}             # inclusive range (step 1)
       sensing.radius_m: [15, 30]
     planners: [conv-spp, exact, greedy]
+    planner_options:                # per planner (optional), as --planner-option gives them
+      conv-spp: {max_iterations: 20, patience: 3}
+      exact: {mip_gap: 0.01}
     tour: improved
     time_limit_s: 60                # exact solvers' time limit (part of the task)
     timeout_s: 900                  # per-task wall budget (status "timeout" beyond it)
@@ -26,9 +29,16 @@ spec's), e.g. the exact ILP only on the map sizes where it can finish::
       - {map.random.n: [3, 5, 40, 70], planners: [conv-spp, greedy]}
       - {map.random.n: [3, 5], planners: [exact]}
 
-A **task** is (kind, resolved scenario, swept parameters, planner, tour, time limit,
-seed, trials); its id is a content hash of exactly that, so the same
-task gets the same id in every expansion, on every machine and executor.
+``planner_options`` maps planner names of the spec (or of its grid blocks) to their
+options, checked when the spec is loaded (the file, the planner and the option are
+named); every task of that planner runs with them.
+
+A **task** is (kind, resolved scenario, swept parameters, planner, its options, tour,
+time limit, seed, trials); its id is a content hash of exactly that, so the same
+task gets the same id in every expansion, on every machine and executor.  A task
+without planner options hashes as it did before they existed (its id is unchanged), and
+different options give different ids, so a resumed sweep never counts a result of
+other options as its own.
 
 Execution: :func:`run_sweep` submits tasks to a local ``ProcessPoolExecutor`` or to
 ``distributed.Client(...).get_executor()`` through one code path, keeps a bounded
@@ -117,8 +127,8 @@ REPLICATE_KEYS = ("map.random.seed", "trials.seed")  # swept keys that are repet
 PLAN_INDEPENDENT = ("description", "gas", "sensor", "trials", "map.obstacle_height_m", "map.pipes",
                     "sensing.sweep_step_deg", "sensing.sensor_height_m", "sensing.aim_height_m")
 BLOCK_PLANNERS = "planners"           # a grid block's own planner list
-_SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "tour",
-              "time_limit_s", "timeout_s", "seeds", "trials")
+_SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "planner_options",
+              "tour", "time_limit_s", "timeout_s", "seeds", "trials")
 
 
 # -- spec -----------------------------------------------------------------------------
@@ -140,6 +150,7 @@ class SweepSpec:
     trials: int | None = None
     description: str = ""
     path: str = ""                   # the file it was loaded from ("" if built in code)
+    planner_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
     @property
     def swept_keys(self) -> list[str]:
@@ -158,8 +169,8 @@ class SweepSpec:
         d = dataclasses.asdict(self)
         d.pop("path")
         d["grid"] = [{k: list(v) for k, v in b.items()} for b in self.grid]
-        for key in ("seeds", "trials", "time_limit_s", "timeout_s"):
-            if d[key] in (None, [], ()):
+        for key in ("seeds", "trials", "time_limit_s", "timeout_s", "planner_options"):
+            if d[key] in (None, [], (), {}):
                 d.pop(key)
         return json.loads(json.dumps(d))
 
@@ -244,6 +255,27 @@ def _planner_list(where: str, raw: Any) -> list[str]:
     return planners
 
 
+def _spec_planner_options(where: str, raw: Any, planners: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``planner_options``: planner name → its options, each a planner of the spec and checked."""
+    from gasbench.planners.zoo import check_options
+
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict) or not all(isinstance(v, dict) for v in raw.values()):
+        raise GasbenchError(f"{where}: planner_options must map planner names to their options, e.g. "
+                            f"planner_options: {{conv-spp: {{max_iterations: 20}}}}; got {raw!r}")
+    out = {}
+    for name, opts in raw.items():
+        if name not in planners:
+            raise GasbenchError(f"{where}: planner_options: '{name}' is not a planner of this sweep"
+                                f"{did_you_mean(str(name), planners)}; its planners: {', '.join(planners)}")
+        try:
+            out[name] = check_options(name, opts)
+        except GasbenchError as exc:
+            raise GasbenchError(f"{where}: planner_options.{name}: {exc}") from None
+    return out
+
+
 def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]:
     if raw is None:
         return ({},)
@@ -320,11 +352,14 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
     name = data.get("name") or (Path(path).stem if path else "sweep")
     if not isinstance(name, str) or not valid_name(name):  # it names the sweep's folder, as a scenario's does
         raise GasbenchError(f"{where}: name = {name!r} is not allowed; expected {NAME_RULE}")
+    grid = _grid_blocks(where, data.get("grid"))
+    every = list(dict.fromkeys([*planners, *(p for b in grid for p in b.get(BLOCK_PLANNERS, ()))]))
     return SweepSpec(
-        name=name, kind=kind, scenarios=tuple(scenarios), grid=_grid_blocks(where, data.get("grid")),
+        name=name, kind=kind, scenarios=tuple(scenarios), grid=grid,
         planners=tuple(planners), overrides=dict(overrides), tour=tour, time_limit_s=number("time_limit_s"),
         timeout_s=number("timeout_s"), seeds=tuple(seeds), trials=trials,
         description=str(data.get("description") or "").strip(), path=path,
+        planner_options=_spec_planner_options(where, data.get("planner_options"), every),
     )
 
 
@@ -347,6 +382,7 @@ class Task:
         scenario_dict: the resolved scenario (``Scenario.to_dict()``), rebuilt by the worker.
         seed, trials: run tasks: trials ``seed .. seed + trials - 1``.
         timeout_s: wall budget [s] (not part of the id).
+        planner_options: the planner's keyword options (part of the id when any).
     """
 
     id: str
@@ -361,6 +397,7 @@ class Task:
     trials: int
     scenario_dict: dict[str, Any]
     timeout_s: float | None = None
+    planner_options: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 @functools.lru_cache(maxsize=256)
@@ -405,11 +442,16 @@ def _identity(scenario_dict: dict[str, Any], kind: str) -> dict[str, Any]:
 
 
 def task_id(kind: str, scenario_dict: dict[str, Any], params: dict[str, Any], planner: str, tour: str,
-            time_limit_s: float | None, seed: int, trials: int) -> str:
-    """Stable content hash of a task (sha256 of canonical JSON, 16 hex digits)."""
-    blob = json.dumps({"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict, kind),
-                       "params": params, "planner": planner, "tour": tour, "time_limit_s": time_limit_s,
-                       "seed": seed, "trials": trials}, sort_keys=True, separators=(",", ":"))
+            time_limit_s: float | None, seed: int, trials: int,
+            planner_options: Mapping[str, Any] | None = None) -> str:
+    """Stable content hash of a task (sha256 of canonical JSON, 16 hex digits); the
+    planner's options are hashed only when there are some, so a task without them keeps
+    the id it had before options existed."""
+    content = {"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict, kind), "params": params,
+               "planner": planner, "tour": tour, "time_limit_s": time_limit_s, "seed": seed, "trials": trials}
+    if planner_options:
+        content["planner_options"] = dict(planner_options)
+    blob = json.dumps(content, sort_keys=True, separators=(",", ":"), default=repr)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -519,13 +561,15 @@ def expand(spec: SweepSpec) -> list[Task]:
                 sd = json.loads(json.dumps(scenario.to_dict()))
                 params = json.loads(json.dumps(params))
                 for planner in spec.block_planners(block):
+                    opts = spec.planner_options.get(planner, {})
                     for seed in seeds:
                         s = int(seed) if spec.kind == "run" else 0
-                        tid = task_id(spec.kind, sd, params, planner, spec.tour, spec.time_limit_s, s, n_trials)
+                        tid = task_id(spec.kind, sd, params, planner, spec.tour, spec.time_limit_s, s, n_trials,
+                                      opts)
                         tasks.setdefault(tid, Task(
                             id=tid, sweep=spec.name, kind=spec.kind, scenario=scenario.name, params=params,
                             planner=planner, tour=spec.tour, time_limit_s=spec.time_limit_s, seed=s,
-                            trials=n_trials, scenario_dict=sd, timeout_s=spec.timeout_s))
+                            trials=n_trials, scenario_dict=sd, timeout_s=spec.timeout_s, planner_options=opts))
     _check_disjoint_trials(where, list(tasks.values()))
     return list(tasks.values())
 
@@ -666,7 +710,8 @@ def run_task(task: Task) -> dict[str, Any]:
         with _deadline(task.timeout_s):
             sd = dict(task.scenario_dict)
             scenario = scenario_from_dict(sd, where=f"task {task.id}", path=sd.pop("path", "") or "")
-            res = plan_scenario(scenario, planner=task.planner, tour=task.tour, time_limit=task.time_limit_s)
+            res = plan_scenario(scenario, planner=task.planner, tour=task.tour, time_limit=task.time_limit_s,
+                                cover_options=task.planner_options)
             metrics, timings = _plan_metrics(res)
             if task.kind == "run":
                 t1 = time.perf_counter()

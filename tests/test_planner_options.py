@@ -1,9 +1,10 @@
-"""Planner options: --planner-option on plan/run/compare, their checks before any work,
-and their record in plan.json and run.json."""
+"""Planner options: --planner-option on plan/run/compare, sweep specs' planner_options,
+their checks before any work, and their record in plan.json, run.json and task ids."""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 
 import numpy as np
@@ -17,6 +18,7 @@ from gasbench.plan import Plan
 from gasbench.planners import zoo
 from gasbench.planners.cover import ConvSPPOptions
 from gasbench.scenario import load_scenario
+from gasbench.sweep import TASK_SCHEMA, _identity, expand, load_spec, run_task, spec_from_dict
 
 CONV_SPP_OPTIONS = tuple(f.name for f in dataclasses.fields(ConvSPPOptions))
 
@@ -196,3 +198,66 @@ def test_compare_checks_every_planners_options_before_planning(monkeypatch, caps
                  "--out", str(tmp_path / "c")]) == 2
     assert "random: seed must be a whole number >= 0" in capsys.readouterr().err
     assert not (tmp_path / "c").exists()  # refused before the run folder was made
+
+
+# -- sweeps ----------------------------------------------------------------------------------
+
+def _spec(**kw):
+    data = {"name": "t", "kind": "plan", "scenarios": ["random-8"], "planners": ["conv-spp", "greedy"]}
+    return spec_from_dict({**data, **kw})
+
+
+def test_sweep_tasks_carry_the_options_and_their_ids_change_with_them():
+    plain = {t.planner: t for t in expand(_spec())}
+    capped = {t.planner: t for t in expand(_spec(planner_options={"conv-spp": {"max_iterations": 1}}))}
+    other = {t.planner: t for t in expand(_spec(planner_options={"conv-spp": {"max_iterations": 2}}))}
+    assert capped["conv-spp"].planner_options == {"max_iterations": 1} and plain["conv-spp"].planner_options == {}
+    assert len({plain["conv-spp"].id, capped["conv-spp"].id, other["conv-spp"].id}) == 3
+    assert capped["greedy"].id == plain["greedy"].id  # a planner without options keeps its tasks
+    # a task without options hashes as before options existed: resumed ledgers keep their rows
+    t = plain["conv-spp"]
+    blob = json.dumps({"schema": TASK_SCHEMA, "kind": t.kind, "scenario": _identity(t.scenario_dict, t.kind),
+                       "params": t.params, "planner": t.planner, "tour": t.tour, "time_limit_s": t.time_limit_s,
+                       "seed": t.seed, "trials": t.trials}, sort_keys=True, separators=(",", ":"))
+    assert t.id == hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def test_sweep_workers_plan_with_the_tasks_options(monkeypatch):
+    seen = []
+    real = pipeline.plan_scenario
+
+    def spy(*args, **kwargs):
+        res = real(*args, **kwargs)
+        seen.append(len(res.cover.trace))
+        return res
+
+    monkeypatch.setattr(pipeline, "plan_scenario", spy)
+    (task,) = expand(spec_from_dict({"name": "t", "kind": "plan", "scenarios": ["random-8"],
+                                     "planners": ["conv-spp"], "planner_options": {"conv-spp": {"max_iterations": 1}}}))
+    row = run_task(task)
+    assert row["status"] == "ok", row["error"]
+    assert seen == [1]  # one LP: the cap reached conv-SPP in the worker
+
+
+def test_sweep_spec_options_are_checked_at_load_naming_the_file_and_key(tmp_path):
+    f = tmp_path / "s.yaml"
+    base = "name: s\nkind: plan\nscenarios: [random-8]\nplanners: [conv-spp, greedy]\n"
+    cases = {
+        "planner_options: {conv-spp: {max_iteration: 1}}": "planner_options.conv-spp: planner 'conv-spp': unknown "
+                                                          "option 'max_iteration' (did you mean 'max_iterations'?)",
+        "planner_options: {conv-spp: {patience: 0}}": "planner_options.conv-spp: conv-spp option patience=0",
+        "planner_options: {exakt: {mip_gap: 0.1}}": "planner_options: 'exakt' is not a planner of this sweep; its "
+                                                    "planners: conv-spp, greedy",
+        "planner_options: {conv-spp: 3}": "planner_options must map planner names to their options",
+    }
+    for text, says in cases.items():
+        f.write_text(base + text + "\n")
+        with pytest.raises(GasbenchError) as info:
+            load_spec(f)
+        assert str(info.value).startswith(f"{f}: ") and says in str(info.value), str(info.value)
+    # a grid block's own planner may have options too, and the spec round-trips (resume)
+    f.write_text(base + "grid: [{planners: [random]}]\nplanner_options: {random: {seed: 7}}\n")
+    spec = load_spec(f)
+    assert spec.planner_options == {"random": {"seed": 7}}
+    assert spec_from_dict(spec.to_dict()).planner_options == spec.planner_options
+    assert "planner_options" not in _spec().to_dict()  # specs without options read as before
