@@ -78,8 +78,9 @@ def test_a_plug_in_takes_its_keyword_parameters_or_anything_with_kwargs(tmp_path
     ("conv-spp", {"backend": "higs"}, "conv-spp: unknown LP backend 'higs'"),
     ("exact", {"time_limit": -1.0}, "time_limit must be a finite number of seconds > 0"),
     ("exact", {"mip_gap": float("nan")}, "mip_gap must be a number in [0, 1)"),
-    ("exact", {"threads": 0}, "threads must be a whole number >= 1, got 0"),       # HiGHS: silently its default
-    ("exact", {"threads": 2.5}, "threads must be a whole number >= 1, got 2.5"),
+    ("exact", {"threads": 0}, "threads must be 1, got 0"),       # HiGHS: silently its default
+    ("exact", {"threads": 2}, "threads must be 1, got 2"),       # HiGHS: "Not Set", the MIP never ran
+    ("exact", {"threads": 2.5}, "threads must be 1, got 2.5"),
     ("exact", {"warm_start": [1.5]}, "warm_start must be a list of candidate indices"),  # was truncated to 1
     ("exact", {"warm_start": [-1]}, "warm_start holds -1, which is no candidate index (>= 0)"),
     ("random", {"seed": -1}, "random: seed must be a whole number >= 0"),
@@ -106,6 +107,15 @@ def test_a_warm_start_beyond_the_candidates_is_refused(random8):
     with pytest.raises(GasbenchError, match=rf"warm_start holds {random8.cands.n}, which is no candidate index "
                                             rf"\(0..{random8.cands.n - 1}\)"):
         zoo.select(random8, "exact", warm_start=[0, random8.cands.n])
+
+
+def test_the_cvxpy_back_end_leaves_highs_usable_in_the_process(random8):
+    """cvxpy's HiGHS used to size HiGHS's per-process thread scheduler to its default;
+    every one-thread HiGHS run after it (the support ILP, the next conv-SPP's LPs) then
+    did nothing: the cover came out "repaired", or the LP "did not solve (Not Set)"."""
+    for backend in ("cvxpy", "highs"):
+        cover = zoo.select(random8, "conv-spp", backend=backend)
+        assert cover.status == "optimal" and cover.info["support_ilp_status"] == "Optimal", backend
 
 
 # -- what the options do, and where they are recorded ------------------------------------

@@ -149,13 +149,17 @@ def _mip(A: sp.csc_matrix, cost: np.ndarray, start: np.ndarray, time_limit: floa
 def check_solver_options(time_limit: float = 300.0, mip_gap: float = 0.0, threads: int = 1) -> None:
     """Refuse solver settings HiGHS would misread: a time limit [s] that is not finite and
     > 0 (NaN reads as none, a negative one stops at once), a gap outside [0, 1), and a
-    thread count that is not a whole number >= 1 (HiGHS silently replaces it by its
-    default, so a run would not be single-threaded and deterministic as asked)."""
+    thread count other than 1.  HiGHS keeps one thread scheduler per process, sized by
+    its first run, and a later run asking for another count does nothing (status "Not
+    Set"); every other HiGHS run of gasbench (this solver's LP bound first) uses 1, so
+    with ``threads=2`` the MIP never ran and an incumbent was reported as stopped at the
+    time limit (measured on random-12: 4 configurations in 0.06 s, where 3 are optimal)."""
     check_time_limit(time_limit)
     if isinstance(mip_gap, bool) or not (isinstance(mip_gap, numbers.Real) and 0 <= mip_gap < 1):
         raise GasbenchError(f"mip_gap must be a number in [0, 1), got {mip_gap!r}")
-    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
-        raise GasbenchError(f"threads must be a whole number >= 1, got {threads!r}")
+    if isinstance(threads, bool) or threads != 1:
+        raise GasbenchError(f"threads must be 1, got {threads!r}: HiGHS runs with another thread count after "
+                            "gasbench's one-thread runs in a process do nothing")
 
 
 def check_warm_start(warm_start: Any, n: int | None = None) -> None:

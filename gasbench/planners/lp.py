@@ -398,8 +398,12 @@ class CvxpyLP:
         with np.errstate(divide="ignore", invalid="ignore"):
             w = np.where(self.cost > 0, c / self.cost, 1.0)
         self.w.value = np.maximum(w, 0.0)
+        # HiGHS keeps one thread scheduler per process, sized by its first run; a run that
+        # asks for another thread count then does nothing (status "Not Set").  cvxpy's
+        # HiGHS would ask for its default, breaking gasbench's own one-thread HiGHS runs.
+        options = {"threads": 1} if str(self.solver).upper() == "HIGHS" else {}
         try:
-            self.problem.solve(solver=self.solver)
+            self.problem.solve(solver=self.solver, **options)
         except self.cp.error.SolverError as exc:
             raise GasbenchError(f"cvxpy solver {self.solver!r} failed: {exc}") from None
         if self.problem.status not in ("optimal", "optimal_inaccurate"):
