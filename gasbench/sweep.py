@@ -89,6 +89,7 @@ from gasbench.errors import (
     GasbenchError,
     check_time_limit,
     did_you_mean,
+    file_not_found,
     is_finite_number,
     load_yaml,
     read_yaml,
@@ -483,7 +484,7 @@ def _spec_files(values: Mapping[str, Any], spec: SweepSpec, where: str) -> dict[
         if not f.is_absolute():
             f = (Path(spec.path).parent if spec.path else Path.cwd()) / f
         if not f.exists():
-            raise GasbenchError(f"{where}: {key} = {v!r}: file not found ({f})")
+            raise file_not_found(f, key, where=where, value=v)
         out[key] = str(f.resolve())
     return out
 

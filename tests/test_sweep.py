@@ -406,7 +406,7 @@ def test_map_files_in_overrides_are_relative_to_the_spec(tmp_path):
     assert task.scenario_dict["map"]["ros"] == str((tmp_path / "siteA" / "map.yaml").resolve())
     assert run_task(task)["status"] == "ok"
     spec_path.write_text(spec_path.read_text().replace("siteA/", "siteB/"))
-    with pytest.raises(GasbenchError, match=r"map.ros = 'siteB/map.yaml': file not found"):
+    with pytest.raises(GasbenchError, match=r"map.ros = 'siteB/map.yaml': file not found: .*siteB/map.yaml$"):
         expand(load_spec(spec_path))
 
 
