@@ -306,7 +306,8 @@ def _print_plan_summary(res) -> None:
              f"{kind})")
     else:  # sensing is free: every cover costs 0 s and the bound counts nothing
         _out(f"lower bound     {cov.lower_bound:.1f} s of sensing (sensing time 0; {kind})")
-    _out(f"selected        {cov.n_selected} configurations  [{cov.planner}, {cov.status}]")
+    _out(f"selected        {cov.n_selected} configuration{'' if cov.n_selected == 1 else 's'}  "
+         f"[{cov.planner}, {cov.status}]")
     if p.planner_options:
         _out(f"planner options {_options_text(p.planner_options)}")
     _out(f"objective       {cov.objective:.1f} s of sensing")
@@ -671,7 +672,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="execute a saved plan once in the simulator; write readings.csv + figures")
     _add_problem_args(p)
-    p.add_argument("--plan", required=True, metavar="PLAN.json", help="a plan from `gasbench plan --out`")
+    p.add_argument("--plan", required=True, metavar="PLAN.json", help="a plan from `gasbench plan --out` or `gasbench run`: its plan.json, or the folder")
     p.add_argument("--sources", metavar="X,Y[,RATE];...",
                    help="leaks at these positions [m] in free cells, with these rates [g/s] (default: the middle of "
                         "gas.sources.rate_g_s), instead of random ones; write --sources=-5,2 when the first "

@@ -199,7 +199,11 @@ class Plan:
 
     @classmethod
     def load(cls, path: str | Path) -> Plan:
+        """The plan in ``path``: a ``plan.json``, or a folder holding one (what ``gasbench
+        plan --out`` and ``gasbench run`` write)."""
         path = Path(path)
+        if path.is_dir() and (path / "plan.json").is_file():
+            path = path / "plan.json"
         text = read_text(path, "plan file")
         try:
             data = json.loads(text, object_pairs_hook=_unique_keys)

@@ -291,6 +291,14 @@ def test_plan_without_the_optional_keys_still_loads(rooms, tmp_path):
     assert Plan.from_dict(rooms.plan.to_dict()) == rooms.plan
 
 
+def test_a_plan_loads_from_the_folder_that_holds_it(rooms, tmp_path):
+    rooms.plan.save(tmp_path / "run" / "plan.json")
+    assert Plan.load(tmp_path / "run") == rooms.plan  # a run or plan folder, as simulate --plan takes it
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(GasbenchError, match=r"empty: the plan file is a folder, not a file"):
+        Plan.load(tmp_path / "empty")
+
+
 @pytest.mark.parametrize("planner", ["greedy", "conv-spp"])
 def test_diagonal_and_free_turn_plans_round_trip(planner, tmp_path):
     """8 headings (diagonal moves cost √2 t_c) with free rotations (t_r = 0): the plan the
