@@ -672,7 +672,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="execute a saved plan once in the simulator; write readings.csv + figures")
     _add_problem_args(p)
-    p.add_argument("--plan", required=True, metavar="PLAN.json", help="a plan from `gasbench plan --out` or `gasbench run`: its plan.json, or the folder")
+    p.add_argument("--plan", required=True, metavar="PLAN.json",
+                   help="a plan from `gasbench plan --out` or `gasbench run`: its plan.json, or the folder")
     p.add_argument("--sources", metavar="X,Y[,RATE];...",
                    help="leaks at these positions [m] in free cells, with these rates [g/s] (default: the middle of "
                         "gas.sources.rate_g_s), instead of random ones; write --sources=-5,2 when the first "
