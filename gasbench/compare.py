@@ -241,6 +241,10 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     """Bars per planner: configurations, mission time [min], planning time [s] (log),
     detection rate [%], false positives and negatives.  Returns the Figure.
 
+    A cover stopped at its time limit (``cover_status`` "time_limit", the table's
+    "(time limit)") has its configurations bar hatched and labelled "N*", with a legend
+    saying it is an incumbent.
+
     Args:
         axes: five Axes to draw into (default: a new 1 x 5 figure).
     """
@@ -262,21 +266,37 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     # the offline planners in their Fig. 7 colours, the zoo's others grey
     colors = [PLANNER_STYLE[n][1] if n in PLANNER_STYLE else "#8c8c8c" for n in names]
 
-    def labels(ax: Any, xs: Any, values: Any, fmt: str, lift: float = 1.0) -> None:
-        for xi, vi in zip(xs, values, strict=True):
+    def labels(ax: Any, xs: Any, values: Any, fmt: str, lift: float = 1.0, marks: Sequence[str] | None = None) -> None:
+        for i, (xi, vi) in enumerate(zip(xs, values, strict=True)):
             if np.isfinite(vi):
-                ax.annotate(format(vi, fmt), (xi, vi), xytext=(0, lift), textcoords="offset points", ha="center",
+                text = format(vi, fmt) + (marks[i] if marks is not None else "")
+                ax.annotate(text, (xi, vi), xytext=(0, lift), textcoords="offset points", ha="center",
                             va="bottom", fontsize=7)
 
-    def bars(ax: Any, values: Any, label: str, fmt: str) -> None:
+    def bars(ax: Any, values: Any, label: str, fmt: str, marks: Sequence[str] | None = None) -> None:
         v = np.asarray(values, dtype=float)
-        ax.bar(x, v, color=colors)
-        labels(ax, x, v, fmt)
+        drawn = ax.bar(x, v, color=colors)
+        for patch, mark in zip(drawn.patches, marks or [""] * len(x), strict=True):
+            if mark:  # hatched, so the figure says what the table's "(time limit)" says
+                patch.set_hatch("///")
+                patch.set_edgecolor("k")
+        labels(ax, x, v, fmt, marks=marks)
         ax.margins(y=0.15)  # room for the labels above the tallest bar
         ax.set_title(label, fontsize=9)
         ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
 
-    bars(axes[0], t["configurations"], "configurations", ".0f")
+    # an exact cover stopped at its time limit is an incumbent, not the optimum (the
+    # table's "(time limit)"): its configurations bar is hatched and labelled "N*"
+    limited = ["*" if s == "time_limit" else "" for s in
+               (t["cover_status"] if "cover_status" in t else [None] * len(t))]
+    bars(axes[0], t["configurations"], "configurations", ".0f", marks=limited)
+    if any(limited):
+        from matplotlib.patches import Patch
+
+        axes[0].legend(handles=[Patch(facecolor="white", edgecolor="k", hatch="///",
+                                      label="* stopped at its time limit\n  (an incumbent)")],
+                       fontsize=7, loc="upper left")
+        axes[0].margins(y=0.45)  # the note above the tallest bar and its label
     bars(axes[1], t["mission_time_s"] / 60.0, "mission time [min]", ".1f")
     online = np.asarray(t["online_mission_time_s"], dtype=float) / 60.0
     if np.isfinite(online).any():

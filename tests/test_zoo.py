@@ -261,6 +261,29 @@ def test_compare_marks_an_exact_cover_stopped_at_its_limit():
     assert f"| exact | {int(t.loc[0, 'configurations'])} (time limit) |" in comparison_markdown(t)
 
 
+def test_comparison_figure_marks_an_exact_cover_stopped_at_its_limit():
+    """As the table's "(time limit)": the configurations bar of a cover stopped at its
+    time limit is hatched and labelled "N*", and a legend says what the star means."""
+    t = pd.DataFrame({"planner": ["conv-spp", "exact"], "status": ["ok", "ok"], "configurations": [25, 24],
+                      "mission_time_s": [1148.0, 1158.0], "online_mission_time_s": [np.nan, np.nan],
+                      "planning_time_s": [0.9, 61.0], "detection_rate": [1.0, 1.0], "false_positives": [7, 7],
+                      "false_negatives": [3, 2], "cover_status": ["feasible", "time_limit"]})
+
+    def configurations_panel(table):
+        ax = plot_comparison(table).axes[0]
+        hatches = [p.get_hatch() for p in ax.patches]
+        texts = [c.get_text() for c in ax.texts]
+        legend = ax.get_legend()
+        return hatches, texts, [x.get_text() for x in legend.get_texts()] if legend else []
+
+    hatches, texts, legend = configurations_panel(t)
+    assert hatches == [None, "///"] and texts == ["25", "24*"]
+    assert len(legend) == 1 and legend[0].startswith("* stopped at its time limit")
+    # an optimal exact cover (or a table without the column) is drawn like any other
+    for plain in (t.assign(cover_status=["feasible", "optimal"]), t.drop(columns="cover_status")):
+        assert configurations_panel(plain) == ([None, None], ["25", "24"], [])
+
+
 def _random_planner_raises(monkeypatch, exc: Exception) -> None:
     """Planning with ``random`` raises ``exc``; every other planner plans as usual."""
     import gasbench.pipeline as pipeline
