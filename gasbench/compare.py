@@ -266,21 +266,24 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
     # the offline planners in their Fig. 7 colours, the zoo's others grey
     colors = [PLANNER_STYLE[n][1] if n in PLANNER_STYLE else "#8c8c8c" for n in names]
 
-    def labels(ax: Any, xs: Any, values: Any, fmt: str, lift: float = 1.0, marks: Sequence[str] | None = None) -> None:
+    def labels(ax: Any, xs: Any, values: Any, fmt: str, lift: float = 1.0, marks: Sequence[str] | None = None,
+               boxed: bool = False) -> None:
+        box = {"boxstyle": "square,pad=0.1", "facecolor": "white", "edgecolor": "none"} if boxed else None
         for i, (xi, vi) in enumerate(zip(xs, values, strict=True)):
             if np.isfinite(vi):
                 text = format(vi, fmt) + (marks[i] if marks is not None else "")
                 ax.annotate(text, (xi, vi), xytext=(0, lift), textcoords="offset points", ha="center",
-                            va="bottom", fontsize=7)
+                            va="bottom", fontsize=7, bbox=box)
 
-    def bars(ax: Any, values: Any, label: str, fmt: str, marks: Sequence[str] | None = None) -> None:
+    def bars(ax: Any, values: Any, label: str, fmt: str, marks: Sequence[str] | None = None,
+             boxed: bool = False) -> None:
         v = np.asarray(values, dtype=float)
         drawn = ax.bar(x, v, color=colors)
         for patch, mark in zip(drawn.patches, marks or [""] * len(x), strict=True):
             if mark:  # hatched, so the figure says what the table's "(time limit)" says
                 patch.set_hatch("///")
                 patch.set_edgecolor("k")
-        labels(ax, x, v, fmt, marks=marks)
+        labels(ax, x, v, fmt, marks=marks, boxed=boxed)
         ax.margins(y=0.15)  # room for the labels above the tallest bar
         ax.set_title(label, fontsize=9)
         ax.set_xticks(x, names, rotation=35, ha="right", fontsize=8)
@@ -297,10 +300,13 @@ def plot_comparison(table: pd.DataFrame, axes: Sequence[Any] | None = None, titl
                                       label="* stopped at its time limit\n  (an incumbent)")],
                        fontsize=7, loc="upper left")
         axes[0].margins(y=0.45)  # the note above the tallest bar and its label
-    bars(axes[1], t["mission_time_s"] / 60.0, "mission time [min]", ".1f")
     online = np.asarray(t["online_mission_time_s"], dtype=float) / 60.0
+    if np.isfinite(online).any():  # behind the toured bar, as an outline: clear of its label
+        axes[1].bar(x, online, facecolor="none", edgecolor="k", linestyle="--", linewidth=0.8,
+                    label="in its own online order")
+    # labels on white, where an online outline's top would cross them
+    bars(axes[1], t["mission_time_s"] / 60.0, "mission time [min]", ".1f", boxed=True)
     if np.isfinite(online).any():
-        axes[1].scatter(x + 0.3, online, marker="<", s=25, color="k", zorder=3, label="in its own online order")
         axes[1].legend(fontsize=7, loc="upper left")
     # planning times span decades: markers on a log axis (bars there would start anywhere)
     plan_s = np.asarray(t["planning_time_s"], dtype=float)

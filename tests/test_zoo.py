@@ -284,6 +284,23 @@ def test_comparison_figure_marks_an_exact_cover_stopped_at_its_limit():
         assert configurations_panel(plain) == ([None, None], ["25", "24"], [])
 
 
+def test_comparison_figure_draws_an_online_order_as_an_outline_behind_its_toured_bar():
+    """The mission-time panel: an online planner's own order is a dashed outline of its
+    height behind the toured bar, and the bars' labels sit on white, so the outline's top
+    does not run through them."""
+    t = pd.DataFrame({"planner": ["conv-spp", "next-best-smell"], "status": ["ok", "ok"],
+                      "configurations": [38, 44], "mission_time_s": [1810.0, 2036.0],
+                      "online_mission_time_s": [np.nan, 2100.0], "planning_time_s": [13.0, 0.3],
+                      "detection_rate": [1.0, 1.0], "false_positives": [3, 12], "false_negatives": [0, 1]})
+    ax = plot_comparison(t).axes[1]
+    outlines = [p for p in ax.patches if p.get_linestyle() == "--"]
+    assert [round(p.get_height(), 6) for p in outlines if p.get_height() > 0] == [35.0]
+    assert all(p.get_facecolor()[3] == 0 for p in outlines)  # hollow
+    assert [c.get_text() for c in ax.texts] == ["30.2", "33.9"]
+    assert all(c.get_bbox_patch() is not None for c in ax.texts)
+    assert [x.get_text() for x in ax.get_legend().get_texts()] == ["in its own online order"]
+
+
 def _random_planner_raises(monkeypatch, exc: Exception) -> None:
     """Planning with ``random`` raises ``exc``; every other planner plans as usual."""
     import gasbench.pipeline as pipeline
