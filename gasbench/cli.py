@@ -545,16 +545,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from gasbench.candidates import build_candidates
     from gasbench.evaluate import (
         TrialSetup,
         draw_trial,
         draw_wind,
         field_of,
+        score_execution,
         sensor_of,
         sweep_options,
+        trial_frames,
         trial_rng,
         world_of,
     )
+    from gasbench.pipeline import check_build_memory
     from gasbench.plan import Plan
     from gasbench.plots import plot_execution
     from gasbench.sim.execute import execute
@@ -590,10 +594,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     field = field_of(scenario, grid, setup)
     out = _fresh_dir(Path(args.out or f"runs/{scenario.name}-simulate-{time.strftime('%Y%m%d-%H%M%S')}"),
                      args.force)
+    t0 = time.perf_counter()
     with world_of(scenario, grid) as world:
         ex = execute(plan, world, field, sensor_of(scenario), rng, **sweep_options(scenario))
         world.snapshot(out / "world.png", view="oblique")
     ex.beams_frame().to_csv(out / "readings.csv", index=False)
+    # scored as gasbench run scores a trial: which configurations cover a leak follows
+    # from the visible sets of the candidates (the plan's sensing, checked above)
+    check_build_memory(scenario, grid)
+    cands = build_candidates(grid, scenario.geometry(grid.cell_size))
+    res = score_execution(scenario, plan, cands, grid, setup, ex, started=t0)
+    frames = trial_frames([setup.seed], {setup.seed: res.row}, {setup.seed: res.configurations},
+                          {setup.seed: res.sources})
+    frames.configurations.to_csv(out / "configurations.csv", index=False)
+    frames.sources.to_csv(out / "sources.csv", index=False)
     src = np.array([[s.x, s.y] for s in setup.sources])
     fig = plot_execution(grid, ex, sources=src, title=f"{scenario.name}: {len(plan.steps)} sweeps, "
                          f"wind {setup.wind.speed:.2f} m/s towards {math.degrees(setup.wind.direction):.0f}°, "
@@ -606,8 +620,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         _out(f"{int(r['step']) + 1:>4} {r['x']:7.2f} {r['y']:7.2f} {math.degrees(r['yaw']):7.0f} "
              f"{r['arrival_s']:11.1f} {r['max_reading']:12.0f}  {'yes' if r['max_reading'] > thr else ''}")
     _out("sources: " + "; ".join(f"({s.x:.2f}, {s.y:.2f}) {s.rate:.3f} g/s" for s in setup.sources))
-    _out(f"mission time {ex.mission_time_s:.1f} s; {int(ex.beams['step'].size)} beams")
-    _out(f"wrote {out}/: readings.csv readings.png world.png")
+    _out(f"wind: {setup.wind.speed:.2f} m/s towards {math.degrees(setup.wind.direction):.0f}° "
+         f"(counter-clockwise from east), stability class {setup.stability}")
+    _out(f"mission time {ex.mission_time_s:.1f} s; {int(ex.beams['step'].size)} beams; detected "
+         f"{res.row['detected']} of {res.row['sources']} source(s), {res.row['false_positives']} false positive(s), "
+         f"{res.row['false_negatives']} false negative(s)")
+    _out(f"wrote {out}/: configurations.csv sources.csv readings.csv readings.png world.png")
     return 0
 
 

@@ -52,8 +52,9 @@ if TYPE_CHECKING:
     from gasbench.sim.world import World
 
 __all__ = ["TrialSetup", "TrialResult", "trial_rng", "placement_cells", "idle_pipes", "draw_sources", "draw_trial",
-           "draw_wind", "gas_map", "score", "run_trial", "run_trials", "trial_frames", "sensor_of", "sweep_options",
-           "source_outcomes", "TrialFrames", "TRIAL_COLUMNS", "CONFIG_COLUMNS", "SOURCE_COLUMNS"]
+           "draw_wind", "gas_map", "score", "run_trial", "score_execution", "run_trials", "trial_frames",
+           "sensor_of", "sweep_options", "source_outcomes", "TrialFrames", "TRIAL_COLUMNS", "CONFIG_COLUMNS",
+           "SOURCE_COLUMNS"]
 
 TRIAL_COLUMNS = ["scenario", "planner", "seed", "trial", "sources", "detected", "missed", "false_positives",
                  "false_negatives", "positives", "configurations", "detection_rate", "mission_time_s",
@@ -356,12 +357,30 @@ def run_trial(scenario: Scenario, plan: Plan, cands: Candidates, world: World, s
     from gasbench.sim.execute import execute
 
     t0 = time.perf_counter()
-    grid = world.grid
     rng = trial_rng(scenario, seed)
-    setup = draw_trial(scenario, grid, seed, rng, places)
-    field = field_of(scenario, grid, setup)
+    setup = draw_trial(scenario, world.grid, seed, rng, places)
+    field = field_of(scenario, world.grid, setup)
+    ex = execute(plan, world, field, sensor_of(scenario), rng, **sweep_options(scenario))
+    return score_execution(scenario, plan, cands, world.grid, setup, ex, planner, started=t0)
+
+
+def score_execution(scenario: Scenario, plan: Plan, cands: Candidates, grid: OccupancyGrid, setup: TrialSetup,
+                    execution, planner: str = "", started: float | None = None) -> TrialResult:
+    """Score one execution of ``plan`` in the trial ``setup``: the trial row
+    (TRIAL_COLUMNS but ``trial``), its configurations (CONFIG_COLUMNS but ``trial``) and
+    its sources (SOURCE_COLUMNS but ``trial``), as :func:`run_trial` and
+    ``gasbench simulate`` report them.
+
+    Args:
+        cands: the candidates the plan was made on; their visible sets decide which
+            configurations cover a leak.
+        execution: what :func:`gasbench.sim.execute.execute` returned for ``setup``.
+        planner: the ``planner`` column (default: the plan's).
+        started: ``time.perf_counter()`` [s] when the trial began; the row's
+            ``wall_time_s`` runs from it to the end of scoring (NaN if None).
+    """
+    ex = execution
     sensor = sensor_of(scenario)
-    ex = execute(plan, world, field, sensor, rng, **sweep_options(scenario))
     covers = coverage_of_sources(cands, grid, plan, setup.sources)
     sc = score(ex.configurations, covers)
     conf = ex.configurations.copy()
@@ -369,13 +388,15 @@ def run_trial(scenario: Scenario, plan: Plan, cands: Candidates, world: World, s
     conf["false_positive"] = sc["positive"] & ~sc["covering"]
     conf["false_negative"] = ~sc["positive"] & sc["covering"]
     first = [v for v in sc["first_detection"] if not math.isnan(v)]
+    seed = setup.seed
     row = {
         "scenario": scenario.name, "planner": planner or plan.planner, "seed": seed,
         **{k: sc[k] for k in ("sources", "detected", "missed", "false_positives", "false_negatives", "positives",
                               "configurations", "detection_rate")},
         "mission_time_s": ex.mission_time_s, "first_detection_s": min(first) if first else math.nan,
         "wind_speed_m_s": setup.wind.speed, "wind_direction_deg": math.degrees(setup.wind.direction),
-        "stability": setup.stability, "wall_time_s": time.perf_counter() - t0, "status": "ok", "error": "",
+        "stability": setup.stability,
+        "wall_time_s": math.nan if started is None else time.perf_counter() - started, "status": "ok", "error": "",
     }
     src = source_outcomes(ex.peak_by_source, covers, setup.sources, sensor, sc["first_detection"])
     for col, val in (("scenario", scenario.name), ("planner", row["planner"]), ("seed", seed)):

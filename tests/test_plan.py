@@ -463,3 +463,47 @@ def test_simulate_takes_rates_refuses_empty_sources_and_other_sensing(tmp_path, 
         assert f"was planned with {message}" in capsys.readouterr().err
     assert main(["simulate", str(sc), "--plan", plan, "--sources", "50,50", "--out", str(tmp_path / "z")]) == 2
     assert "(50, 50) m is off the map, which spans x 0..6 m and y 0..3 m" in capsys.readouterr().err
+
+
+def test_simulate_writes_runs_configuration_and_source_tables_and_prints_the_wind(tmp_path, capsys):
+    import re
+
+    import pandas as pd
+    import yaml
+
+    from gasbench.evaluate import CONFIG_COLUMNS, SOURCE_COLUMNS, draw_trial, trial_rng
+
+    scenario = rooms_scenario(**{"gas.wind.speed_m_s": [0.5, 2.0], "gas.wind.stability": ["A", "D", "F"]})
+    sc = tmp_path / "rooms.yaml"
+    sc.write_text(yaml.safe_dump({k: v for k, v in scenario.to_dict().items() if k != "path"}))
+    assert main(["run", str(sc), "--seed", "3", "--trials", "1", "--out", str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    out = tmp_path / "s"
+    assert main(["simulate", str(sc), "--plan", str(tmp_path / "r"), "--seed", "3", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "wrote" in text and "configurations.csv sources.csv readings.csv" in text
+    conf = pd.read_csv(out / "configurations.csv")
+    assert list(conf.columns) == CONFIG_COLUMNS
+    assert list(pd.read_csv(out / "sources.csv").columns) == SOURCE_COLUMNS
+    # the run's plan in trial seed 3: the rows gasbench run wrote for that trial, byte for byte
+    for name in ("configurations.csv", "sources.csv"):
+        assert (out / name).read_text() == (tmp_path / "r" / name).read_text(), name
+    # ... and they agree with this execution's beams
+    beams = pd.read_csv(out / "readings.csv")
+    plan = Plan.load(tmp_path / "r")
+    assert len(conf) == len(plan.steps) and conf["step"].tolist() == list(range(len(plan.steps)))
+    assert (conf["seed"] == 3).all() and (conf["trial"] == 1).all()
+    np.testing.assert_allclose(conf["max_reading"], beams.groupby("step")["reading_ppm_m"].max().to_numpy())
+    assert conf["n_beams"].tolist() == beams.groupby("step").size().tolist()
+    assert conf["positive"].tolist() == (conf["max_reading"] > scenario.sensor.threshold_ppm_m).tolist()
+    # the wind line is trial seed 3's wind, in the units it names
+    wind, stability = (lambda t: (t.wind, t.stability))(draw_trial(scenario, scenario.load_grid(), 3,
+                                                                   trial_rng(scenario, 3)))
+    line = next(ln for ln in text.splitlines() if ln.startswith("wind: "))
+    m = re.fullmatch(r"wind: ([\d.]+) m/s towards (-?\d+)° \(counter-clockwise from east\), stability class (\w)",
+                     line)
+    assert m, line
+    assert float(m[1]) == pytest.approx(wind.speed, abs=0.005) and 0.5 <= float(m[1]) <= 2.0
+    assert int(m[2]) == round(np.degrees(wind.direction)) and m[3] == stability
+    trials = pd.read_csv(tmp_path / "r" / "trials.csv")
+    assert float(m[1]) == pytest.approx(trials["wind_speed_m_s"][0], abs=0.005) and m[3] == trials["stability"][0]
