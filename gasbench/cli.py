@@ -597,7 +597,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with world_of(scenario, grid) as world:
         ex = execute(plan, world, field, sensor_of(scenario), rng, **sweep_options(scenario))
-        world.snapshot(out / "world.png", view="oblique")
+        world.robot.set_pose(plan.start["x"], plan.start["y"], plan.start["yaw"])  # for the picture
+        world.snapshot(out / "world.png", width=1024, height=None, view="oblique")
     ex.beams_frame().to_csv(out / "readings.csv", index=False)
     # scored as gasbench run scores a trial: which configurations cover a leak follows
     # from the visible sets of the candidates (the plan's sensing, checked above)

@@ -439,3 +439,40 @@ def test_the_scenarios_lowest_sensor_height_is_the_robots(room_grid):
     with World(room_grid, sensor_height=1.0) as w:
         low = w.robot.min_sensor_height
     assert low <= LOWEST_SENSOR_HEIGHT_M < low + 1e-3
+
+
+def test_oblique_snapshot_frames_the_map_and_shows_the_robot(tmp_path):
+    # the indoor map, 61.5 m x 20 m: the robot (a Husky, about 1 m long) in its corridor
+    from PIL import Image
+
+    from gasbench.scenario import load_scenario
+
+    sc = load_scenario("indoor")
+    grid = sc.load_grid()
+    start = np.array([1.75, 10.25])
+    far = np.array(grid.cell_to_world(*grid.free_cells()[-1]), dtype=float)
+    with World(grid, obstacle_height=sc.map.obstacle_height_m, sensor_height=sc.sensing.sensor_height_m) as w:
+        cam = w.camera("oblique", 1024, None)
+        xmin, xmax, ymin, ymax = grid.extent
+        corners = cam.pixel(np.array([(x, y, z) for x in (xmin, xmax) for y in (ymin, ymax)
+                                      for z in (0.0, sc.map.obstacle_height_m)]))
+        # tight: the map's box is inside the frame, spans its width to the 2 % border, and
+        # the fitted height leaves the same border above and below
+        assert (corners >= 0).all() and (corners[:, 0] <= cam.width).all() and (corners[:, 1] <= cam.height).all()
+        border = 0.5 * (cam.width - np.ptp(corners[:, 0]))
+        assert border <= 0.02 * cam.width and 0.5 * (cam.height - np.ptp(corners[:, 1])) == pytest.approx(border, abs=2)
+        images = {}
+        for name, (x, y) in (("start", start), ("far", far)):
+            w.robot.set_pose(float(x), float(y), 0.0)
+            path = w.snapshot(tmp_path / f"{name}.png", 1024, None, view="oblique", mark_robot=False)
+            images[name] = np.asarray(Image.open(path), dtype=int)
+        w.robot.set_pose(*start, 0.0)
+        marked = np.asarray(Image.open(w.snapshot(tmp_path / "marked.png", 1024, None, view="oblique")), dtype=int)
+    assert images["start"].shape == (cam.height, cam.width, 3)
+    col, row = cam.pixel(np.array([[*start, 0.5]]))[0]
+    rr, cc = np.mgrid[:cam.height, :cam.width]
+    near = np.hypot(rr - row, cc - col) < 25
+    robot_pixels = (np.abs(images["start"] - images["far"]).sum(axis=2) > 30) & near
+    assert robot_pixels.sum() >= 80, robot_pixels.sum()  # the robot is seen where it stands
+    red = (marked[..., 0] > 180) & (marked[..., 1] < 60) & (marked[..., 2] < 60)
+    assert red[near].sum() >= 50 and red[~near].sum() == 0  # the ring is round it, nowhere else

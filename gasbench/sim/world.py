@@ -26,7 +26,7 @@ from gasbench.errors import GasbenchError
 from gasbench.grid import OccupancyGrid
 from gasbench.sim.robot import RayHits, Robot, cast_rays
 
-__all__ = ["SNAPSHOT_VIEWS", "CellBox", "ObstacleBox", "World", "merge_cells"]
+__all__ = ["SNAPSHOT_VIEWS", "Camera", "CellBox", "ObstacleBox", "World", "merge_cells"]
 
 #: Views :meth:`World.snapshot` can render.
 SNAPSHOT_VIEWS = ("top", "oblique")
@@ -36,6 +36,34 @@ _UNKNOWN_RGBA = (0.35, 0.38, 0.48, 1.0)
 _GROUND_RGBA = (0.85, 0.85, 0.82, 1.0)
 #: Ground visual margin [m] around the map and thickness [m] (collision is a plane).
 _GROUND_MARGIN, _GROUND_THICKNESS = 2.0, 0.02
+#: Camera axes of the snapshot views: the direction it looks in and a hint of image-up.
+_VIEW_AXES = {
+    "top": (np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])),
+    "oblique": (np.array([math.cos(math.radians(65)) * math.cos(math.radians(90)),
+                          math.cos(math.radians(65)) * math.sin(math.radians(90)),
+                          -math.sin(math.radians(65))]), np.array([0.0, 0.0, 1.0])),
+}
+#: Radius [m] of the ring :meth:`World.snapshot` draws round the robot (a Husky is about 1 m long).
+_MARK_RADIUS = 0.9
+
+
+class Camera(NamedTuple):
+    """A PyBullet camera: view and projection matrices (column-major, as
+    ``getCameraImage`` takes them) and the image size [px]."""
+
+    view_matrix: tuple[float, ...]
+    projection_matrix: tuple[float, ...]
+    width: int
+    height: int
+
+    def pixel(self, points: np.ndarray) -> np.ndarray:
+        """``(n, 2)`` image (column, row) [px, from the top left] of world ``points`` ``(n, 3)`` [m]."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        view = np.asarray(self.view_matrix).reshape(4, 4).T
+        proj = np.asarray(self.projection_matrix).reshape(4, 4).T
+        clip = (proj @ view @ np.c_[pts, np.ones(len(pts))].T).T
+        ndc = clip[:, :2] / clip[:, 3:4]
+        return np.c_[(ndc[:, 0] + 1) * 0.5 * self.width, (1 - ndc[:, 1]) * 0.5 * self.height]
 
 
 class CellBox(NamedTuple):
@@ -237,49 +265,84 @@ class World:
         """First hits of rays ``origins[i] -> ends[i]`` [m], ignoring the robot."""
         return cast_rays(self._require_open(), origins, ends, num_threads=num_threads)
 
-    def snapshot(self, path: str | Path, width: int = 640, height: int = 480, view: str = "top") -> Path:
-        """Render the world with the TinyRenderer (works headless) and save a PNG.
+    def camera(self, view: str = "top", width: int = 640, height: int | None = 480) -> Camera:
+        """A camera that frames the map tightly: its extent, from the ground to the
+        obstacle tops, fills the image to a 2 % border along its longer image side.
 
         Args:
-            path: output file (``.png``); parent folders are created.
-            width, height: image size [px].
-            view: ``"top"`` (plan view, north up) or ``"oblique"`` (from the south-west,
-                45 deg down).
+            view: ``"top"`` (plan view, north up) or ``"oblique"`` (from the south, 65 deg
+                down, north up: wall faces towards the south show).
+            width, height: image size [px]; ``height=None`` takes the height the framed
+                map needs at that width (at most 8192 px).  Given both, the map is
+                centred and the other side gets a wider border.
         """
         client = self._require_open()
         if view not in SNAPSHOT_VIEWS:
             raise GasbenchError(f"snapshot view '{view}' not one of {list(SNAPSHOT_VIEWS)}")
-        if not (isinstance(width, int) and isinstance(height, int) and 0 < width <= 8192 and 0 < height <= 8192):
+        fitted = height is None
+        if not (isinstance(width, int) and (fitted or isinstance(height, int)) and 0 < width <= 8192
+                and (fitted or 0 < height <= 8192)):
             raise GasbenchError(f"snapshot size must be whole pixels in 1..8192, got {width}x{height}")
         xmin, xmax, ymin, ymax = self._grid.extent
-        cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
-        half_w, half_h = 0.5 * (xmax - xmin), 0.5 * (ymax - ymin)
+        corners = np.array([(x, y, z) for x in (xmin, xmax) for y in (ymin, ymax)
+                            for z in (0.0, self._obstacle_height)])
+        target = corners.mean(axis=0)
+        forward, up_hint = _VIEW_AXES[view]
+        right = np.cross(forward, up_hint)
+        right /= np.linalg.norm(right)
+        up = np.cross(right, forward)
+        # far enough for a mild perspective; the frustum, not the distance, frames the map
+        eye = target - 4.0 * np.linalg.norm(corners[-1] - corners[0]) * forward
+        rel = corners - eye
+        depth = rel @ forward
+        tx, ty = (rel @ right) / depth, (rel @ up) / depth  # tangents of the corners' directions
+        left, right_t, bottom, top = tx.min(), tx.max(), ty.min(), ty.max()
+        border = 0.02 * max(right_t - left, top - bottom)
+        left, right_t, bottom, top = left - border, right_t + border, bottom - border, top + border
+        if fitted:
+            height = max(1, min(8192, round(width * (top - bottom) / (right_t - left))))
         aspect = width / height
-        fov_deg = 50.0
-        t = math.tan(math.radians(0.5 * fov_deg))
-        if view == "top":
-            # Distance so that the map (plus a small border) fills the frame.
-            dist = 1.05 * max(half_h / t, half_w / (t * aspect)) + self._obstacle_height
-            view_m = p.computeViewMatrix(
-                (cx, cy, dist), (cx, cy, 0.0), (0.0, 1.0, 0.0), physicsClientId=client
-            )
+        if (right_t - left) / (top - bottom) < aspect:  # widen the narrower side about its centre
+            mid, half = 0.5 * (left + right_t), 0.5 * aspect * (top - bottom)
+            left, right_t = mid - half, mid + half
         else:
-            dist = 1.2 * math.hypot(half_w, half_h) / t
-            view_m = p.computeViewMatrixFromYawPitchRoll(
-                (cx, cy, 0.0), dist, yaw=-45.0, pitch=-45.0, roll=0.0, upAxisIndex=2, physicsClientId=client
-            )
-        proj_m = p.computeProjectionMatrixFOV(
-            fov_deg, aspect, 0.05 * dist, 3.0 * dist, physicsClientId=client
-        )
-        _, _, rgba, _, _ = p.getCameraImage(
-            width, height, view_m, proj_m, renderer=p.ER_TINY_RENDERER, physicsClientId=client
-        )
-        image = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
-        from PIL import Image  # matplotlib dependency; only needed for snapshots
+            mid, half = 0.5 * (bottom + top), 0.5 * (right_t - left) / aspect
+            bottom, top = mid - half, mid + half
+        near, far = 0.5 * depth.min(), 1.5 * depth.max()
+        view_m = p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=client)
+        proj_m = p.computeProjectionMatrix(left * near, right_t * near, bottom * near, top * near, near, far,
+                                           physicsClientId=client)
+        return Camera(tuple(view_m), tuple(proj_m), width, int(height))
 
+    def snapshot(self, path: str | Path, width: int = 640, height: int | None = 480, view: str = "top",
+                 mark_robot: bool = True) -> Path:
+        """Render the world with the TinyRenderer (works headless) and save a PNG.
+
+        Args:
+            path: output file (``.png``); parent folders are created.
+            width, height, view: the :meth:`camera` (``height=None``: as the map needs).
+            mark_robot: draw a red ring round the robot, which is small on a large map.
+        """
+        client = self._require_open()
+        cam = self.camera(view, width, height)
+        _, _, rgba, _, _ = p.getCameraImage(
+            cam.width, cam.height, cam.view_matrix, cam.projection_matrix, renderer=p.ER_TINY_RENDERER,
+            physicsClientId=client,
+        )
+        image = np.asarray(rgba, dtype=np.uint8).reshape(cam.height, cam.width, 4)[:, :, :3]
+        from PIL import Image, ImageDraw  # matplotlib dependency; only needed for snapshots
+
+        picture = Image.fromarray(image)
+        if mark_robot:
+            pose = self.robot.pose
+            centre = np.array([pose.x, pose.y, 0.5 * self._sensor_height])
+            (c0, r0), (c1, r1) = cam.pixel(np.array([centre, centre + np.array([_MARK_RADIUS, 0.0, 0.0])]))
+            radius = max(10.0, math.hypot(c1 - c0, r1 - r0))
+            ImageDraw.Draw(picture).ellipse((c0 - radius, r0 - radius, c0 + radius, r0 + radius),
+                                            outline=(220, 20, 20), width=max(2, round(radius / 6)))
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(image).save(path, format="PNG")
+        picture.save(path, format="PNG")
         return path
 
     # -- construction ------------------------------------------------------------------
