@@ -78,6 +78,8 @@ def test_a_plug_in_takes_its_keyword_parameters_or_anything_with_kwargs(tmp_path
     ("conv-spp", {"backend": "higs"}, "conv-spp: unknown LP backend 'higs'"),
     ("exact", {"time_limit": -1.0}, "time_limit must be a finite number of seconds > 0"),
     ("exact", {"mip_gap": float("nan")}, "mip_gap must be a number in [0, 1)"),
+    ("exact", {"time_limit": None}, "time_limit must be a finite number of seconds > 0, got None"),  # was a
+    # TypeError in the solver, after the problem was built
     ("exact", {"threads": 0}, "threads must be 1, got 0"),       # HiGHS: silently its default
     ("exact", {"threads": 2}, "threads must be 1, got 2"),       # HiGHS: "Not Set", the MIP never ran
     ("exact", {"threads": 2.5}, "threads must be 1, got 2.5"),

@@ -153,7 +153,11 @@ def check_solver_options(time_limit: float = 300.0, mip_gap: float = 0.0, thread
     its first run, and a later run asking for another count does nothing (status "Not
     Set"); every other HiGHS run of gasbench (this solver's LP bound first) uses 1, so
     with ``threads=2`` the MIP never ran and an incumbent was reported as stopped at the
-    time limit (measured on random-12: 4 configurations in 0.06 s, where 3 are optimal)."""
+    time limit (measured on random-12: 4 configurations in 0.06 s, where 3 are optimal).
+    A time limit of None is refused too: the solver has no "no limit" (``--planner-option
+    time_limit=null`` failed in the solver, after the problem was built)."""
+    if time_limit is None:
+        raise GasbenchError("time_limit must be a finite number of seconds > 0, got None")
     check_time_limit(time_limit)
     if isinstance(mip_gap, bool) or not (isinstance(mip_gap, numbers.Real) and 0 <= mip_gap < 1):
         raise GasbenchError(f"mip_gap must be a number in [0, 1), got {mip_gap!r}")
