@@ -82,6 +82,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from gasbench import package_versions
@@ -271,10 +272,29 @@ def _spec_planner_options(where: str, raw: Any, planners: Sequence[str]) -> dict
             raise GasbenchError(f"{where}: planner_options: '{name}' is not a planner of this sweep"
                                 f"{did_you_mean(str(name), planners)}; its planners: {', '.join(planners)}")
         try:
-            out[name] = check_options(name, opts)
+            out[name] = check_options(name, {k: _json_value(str(k), v) for k, v in opts.items()})
         except GasbenchError as exc:
             raise GasbenchError(f"{where}: planner_options.{name}: {exc}") from None
     return out
+
+
+def _json_value(where: str, value: Any) -> Any:
+    """``value`` (a planner option of a spec) as a plain JSON value: numpy scalars and
+    arrays as numbers and lists, tuples as lists.  Anything else (e.g. a YAML date) is a
+    :class:`GasbenchError` naming ``where``: the ledger stores the spec as JSON, and a task
+    id hashed from a ``repr`` would not be the same task's id in every expansion."""
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    if isinstance(value, dict):
+        if not all(isinstance(k, str) for k in value):
+            raise GasbenchError(f"{where} = {value!r} is not allowed; expected a mapping with string keys")
+        return {k: _json_value(f"{where}.{k}", v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_value(f"{where}[{i}]", v) for i, v in enumerate(value)]
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    raise GasbenchError(f"{where} = {value!r} is not allowed; expected a number, string, list, mapping or null "
+                        "(quote a date or a time: '2020-01-01')")
 
 
 def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]:

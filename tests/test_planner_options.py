@@ -273,3 +273,21 @@ def test_sweep_spec_options_are_checked_at_load_naming_the_file_and_key(tmp_path
     assert spec.planner_options == {"random": {"seed": 7}}
     assert spec_from_dict(spec.to_dict()).planner_options == spec.planner_options
     assert "planner_options" not in _spec().to_dict()  # specs without options read as before
+
+
+def test_sweep_options_are_json_values_numpy_ones_as_plain_numbers(tmp_path):
+    """Options of a spec made in Python may be numpy values: the same task as the plain
+    value (a repr-hashed np.int64 was another id), and the spec stores as JSON (it was a
+    TypeError); a YAML date, which JSON cannot hold, is refused naming the option."""
+    plain = _spec(planners=["random", "exact"], planner_options={"random": {"seed": 3}, "exact": {"mip_gap": 0.5}})
+    typed = _spec(planners=["random", "exact"],
+                  planner_options={"random": {"seed": np.int64(3)}, "exact": {"mip_gap": np.float32(0.5)}})
+    assert sorted(t.id for t in expand(typed)) == sorted(t.id for t in expand(plain))
+    assert json.dumps(typed.to_dict()["planner_options"]) == '{"random": {"seed": 3}, "exact": {"mip_gap": 0.5}}'
+    f = tmp_path / "s.yaml"
+    f.write_text("name: s\nkind: plan\nscenarios: [random-8]\nplanners: [conv-spp]\n"
+                 "planner_options: {conv-spp: {backend: 2020-01-01}}\n")
+    with pytest.raises(GasbenchError) as info:
+        load_spec(f)
+    assert str(info.value).startswith(f"{f}: planner_options.conv-spp: backend = datetime.date(2020, 1, 1) is not "
+                                      "allowed; expected a number, string, list, mapping or null"), str(info.value)
