@@ -9,7 +9,7 @@ frame of the planning grid)::
 
     {"schema": "gasbench.plan/1",
      "scenario": str, "planner": str, "tour_method": str,
-     "planner_options": {option: value},  # what the planner was given; files without it: {}
+     "planner_options": {option: value},  # what the planner was given, keys sorted; files without it: {}
      "grid": {"file": "grid.yaml" | null, "fingerprint": str | null, "shape": [rows, cols],
               "cell_size": float, "origin": [x, y]},
      "sensing": {"n_headings": int, "radius_m": float, "fov_rad": float, "sensing_time_s": float,
@@ -132,7 +132,7 @@ class Plan:
         return {
             "schema": SCHEMA,
             "scenario": self.scenario, "planner": self.planner, "tour_method": self.tour_method,
-            "planner_options": self.planner_options, "grid": self.grid, "sensing": self.sensing,
+            "planner_options": _key_sorted(self.planner_options), "grid": self.grid, "sensing": self.sensing,
             "motion": self.motion, "start": self.start,
             "steps": [{**dataclasses.asdict(s), "path": [list(p) for p in s.path]} for s in self.steps],
             "return_path": [list(p) for p in self.return_path], "return_time_s": self.return_time_s,
@@ -518,6 +518,16 @@ def _plain(value: Any) -> Any:
     if value is None or isinstance(value, bool | int | float):
         return value
     return repr(value)
+
+
+def _key_sorted(value: Any) -> Any:
+    """``value`` with every mapping's keys in sorted order: the same options give the same
+    ``plan.json`` whatever order they were given in."""
+    if isinstance(value, dict):
+        return {k: _key_sorted(value[k]) for k in sorted(value)}
+    if isinstance(value, list):
+        return [_key_sorted(v) for v in value]
+    return value
 
 
 def _finite(v: float) -> float | None:

@@ -159,6 +159,18 @@ def test_plan_json_holds_options_as_json_values_and_checks_them(random8, tmp_pat
         Plan.from_dict(data)
 
 
+def test_plan_json_writes_the_options_in_one_key_order_whatever_order_they_came_in(random8):
+    """The same options make the same plan.json: its ``planner_options`` (nested mappings
+    too) were in the order given, with exact's time limit from ``time_limit`` last."""
+    texts = set()
+    for opts in ({"stop_spacing_m": 2.0, "lane_spacing_m": 3.0}, {"lane_spacing_m": 3.0, "stop_spacing_m": 2.0}):
+        res = plan_scenario(random8.scenario, planner="lawnmower", problem=random8, cover_options=opts)
+        texts.add(json.dumps(res.plan.to_dict()["planner_options"]))
+    assert texts == {'{"lane_spacing_m": 3.0, "stop_spacing_m": 2.0}'}
+    nested = dataclasses.replace(res.plan, planner_options={"z": {"b": 1, "a": [{"d": 0, "c": 1}]}, "m": 1})
+    assert json.dumps(nested.to_dict()["planner_options"]) == '{"m": 1, "z": {"a": [{"c": 1, "d": 0}], "b": 1}}'
+
+
 def test_run_json_records_the_planner_options(tmp_path):
     out = tmp_path / "r"
     assert main(["run", "random-8", "--set", "sensing.radius_m=4", "--trials", "1", "--planner", "random",
