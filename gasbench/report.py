@@ -466,10 +466,14 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
     lines = [f"sweep {name} ({kind}): {len(df)} of {meta.get('tasks') or '?'} task(s) recorded: "
              + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())),
              _wall_text(meta, df), ""]
+    options = ((meta.get("spec") or {}).get("spec") or {}).get("planner_options") or {}
+    if options:  # the latest spec's, hence those of every task reported
+        lines[1:1] = ["planner options: " + "; ".join(
+            f"{p} " + ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(o.items())) for p, o in options.items())]
     if meta.get("left_out"):
         lines[1:1] = [f"left out: {meta['left_out']} recorded task(s) of earlier specs of this sweep (another "
-                      "grid, time limit, tour or trial count); they stay in the ledger, and rerunning their spec "
-                      "into this folder reports them (nothing reruns)"]
+                      "grid, time limit, tour, trial count or planner options); they stay in the ledger, and "
+                      "rerunning their spec into this folder reports them (nothing reruns)"]
     elif meta.get("left_out") is None:
         lines[1:1] = ["every recorded task is reported: this ledger (from an older gasbench) does not say which "
                       "belong to its latest spec; rerun that spec into the folder (nothing reruns) to find out"]

@@ -303,3 +303,30 @@ def test_sweep_options_are_json_values_numpy_ones_as_plain_numbers(tmp_path):
         load_spec(f)
     assert str(info.value).startswith(f"{f}: planner_options.conv-spp: backend = datetime.date(2020, 1, 1) is not "
                                       "allowed; expected a number, string, list, mapping or null"), str(info.value)
+
+
+def test_the_sweep_report_names_the_planner_options_of_its_tasks(tmp_path):
+    """``gasbench report``: the summary's rows are per planner, so the text says which
+    options they ran with (it said nothing), and a rerun with other options says why
+    the earlier rows are left out."""
+    import concurrent.futures as cf
+
+    from gasbench.report import write_report
+    from gasbench.sweep import run_sweep
+
+    def sweep(seed):
+        spec = _spec(planners=["random"], planner_options={"random": {"seed": seed}})
+        with cf.ThreadPoolExecutor(1) as ex:
+            run_sweep(expand(spec), tmp_path, ex, meta={"spec": {"spec": spec.to_dict(), "path": ""}})
+
+    sweep(4)
+    assert "planner options: random seed=4" in write_report(tmp_path, figures=False).text.splitlines()
+    sweep(5)
+    text = write_report(tmp_path, figures=False).text
+    assert "planner options: random seed=5" in text.splitlines()
+    assert "left out: 1 recorded task(s) of earlier specs of this sweep (another grid, time limit, tour, trial " \
+           "count or planner options)" in text
+    plain = tmp_path / "plain"
+    with cf.ThreadPoolExecutor(1) as ex:
+        run_sweep(expand(_spec(planners=["greedy"])), plain, ex, meta={"spec": {"spec": _spec().to_dict()}})
+    assert "planner options" not in write_report(plain, figures=False).text
