@@ -19,7 +19,9 @@
 Replicates (``map.random.seed``, the trial seed, also when swept as ``trials.seed``) are
 averaged over; every other swept key is a condition.  A swept ``null`` is a condition of
 its own, shown as ``none``; ``·`` marks a key that the task's grid block does not sweep
-(one-at-a-time blocks).
+(one-at-a-time blocks).  A planner option axis (``planner_options.conv-spp.patience``) is
+a condition too: the other planners' tasks leave it unset (``·``, one summary row each),
+and Fig. 7, with a panel per option value, draws them in every panel beside that planner.
 
 ``ok`` tasks enter the means, and so does a run task some of whose trials failed (status
 ``error``; its metrics are over the trials that finished): the summary counts the failed
@@ -43,7 +45,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from gasbench.errors import GasbenchError
-from gasbench.sweep import LEDGER_NAME, REPLICATE_KEYS, Ledger
+from gasbench.sweep import LEDGER_NAME, REPLICATE_KEYS, Ledger, option_axis
 
 __all__ = ["Report", "condition_keys", "load_results", "load_trials", "plot_detection", "plot_fig7",
            "summarize", "write_report"]
@@ -229,7 +231,9 @@ _SHORT = {"sensing.radius_m": "r", "sensing.fov_deg": "φ [°]", "map.random.n":
 
 
 def _short(key: str) -> str:
-    return _SHORT.get(key, key)
+    """A swept key as figures name it: ``r``, ``map size N``, ``conv-spp patience`` (an option axis)."""
+    axis = option_axis(key)
+    return f"{axis[0]} {axis[1]}" if axis else _SHORT.get(key, key)
 
 
 def _label(key: str, value: Any) -> str:
@@ -437,6 +441,16 @@ def _save(files: list[Path], path: Path, write: Callable[..., Any], *args: Any, 
     files.append(path)
 
 
+def _options_text(options: dict[str, dict[str, Any]], swept: Sequence[str]) -> str:
+    """``planner options: conv-spp max_iterations=20; swept: planner_options.conv-spp.patience``
+    (the fixed options, then the option axes, which the summary has a column for), or ""."""
+    parts = [f"{p} " + ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(o.items())) for p, o in options.items()]
+    axes = [k for k in swept if option_axis(k)]
+    if axes:
+        parts.append("swept: " + ", ".join(axes))
+    return "planner options: " + "; ".join(parts) if parts else ""
+
+
 def write_report(directory: str | Path, out: str | Path | None = None, figures: bool = True,
                  dpi: int = 110) -> Report:
     """Export CSV, summarise and draw the figures of a sweep folder (see module doc).
@@ -466,10 +480,9 @@ def write_report(directory: str | Path, out: str | Path | None = None, figures: 
     lines = [f"sweep {name} ({kind}): {len(df)} of {meta.get('tasks') or '?'} task(s) recorded: "
              + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())),
              _wall_text(meta, df), ""]
-    options = ((meta.get("spec") or {}).get("spec") or {}).get("planner_options") or {}
+    options = _options_text(((meta.get("spec") or {}).get("spec") or {}).get("planner_options") or {}, swept)
     if options:  # the latest spec's, hence those of every task reported
-        lines[1:1] = ["planner options: " + "; ".join(
-            f"{p} " + ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(o.items())) for p, o in options.items())]
+        lines[1:1] = [options]
     if meta.get("left_out"):
         lines[1:1] = [f"left out: {meta['left_out']} recorded task(s) of earlier specs of this sweep (another "
                       "grid, time limit, tour, trial count or planner options); they stay in the ledger, and "
@@ -514,6 +527,20 @@ def _table1_sections(df: pd.DataFrame, trials: pd.DataFrame, conds: Sequence[str
     return md
 
 
+def _share_other_planners(df: pd.DataFrame, keys: Sequence[str]) -> pd.DataFrame:
+    """``df`` with the rows of the other planners of each planner option axis in ``keys``
+    (which leave the axis unset) repeated under each of its values, so that every panel of
+    an option value shows them beside that planner (e.g. greedy beside conv-SPP at each
+    patience)."""
+    for key in keys:
+        axis = option_axis(key)
+        values = list(dict.fromkeys(df[key].dropna())) if axis else []
+        other = df[key].isna() & (df["planner"] != (axis or ("",))[0])
+        if values and other.any():
+            df = pd.concat([df[~other], *(df[other].assign(**{key: v}) for v in values)], ignore_index=True)
+    return df
+
+
 def _save_figures(files: list[Path], out: Path, df: pd.DataFrame, kind: str, conds: Sequence[str],
                   dpi: int) -> None:
     """Plan sweeps: Fig. 7(a) and (b) against the map size (else the first numeric
@@ -526,6 +553,7 @@ def _save_figures(files: list[Path], out: Path, df: pd.DataFrame, kind: str, con
             # panelled by the keys that are set there
             sub = df[df[x].notna()]
             panel_keys = [k for k in conds if k != x and sub[k].notna().any()]
+            sub = _share_other_planners(sub, panel_keys)
             for metric, fname in (("configurations", "fig7a_configurations.png"),
                                   ("time_cover_s", "fig7b_time.png")):
                 _save(files, out / fname, plot_fig7(sub, x, panel_keys, metric).savefig, dpi=dpi)

@@ -31,7 +31,19 @@ spec's), e.g. the exact ILP only on the map sizes where it can finish::
 
 ``planner_options`` maps planner names of the spec (or of its grid blocks) to their
 options, checked when the spec is loaded (the file, the planner and the option are
-named); every task of that planner runs with them.
+named); every task of that planner runs with them.  A grid axis
+``planner_options.PLANNER.KEY`` sweeps one option of one planner (a parameter study)::
+
+    grid:
+      map.random.n: [10, 20]
+      planner_options.conv-spp.patience: [3, 5, 10]      # conv-spp x3; greedy runs once
+    planners: [conv-spp, greedy]
+    planner_options: {conv-spp: {max_iterations: 20}}   # merged into every conv-spp task
+
+It multiplies only that planner's tasks; each carries the axis in its swept parameters
+(the report's column of that name; empty for the other planners) and the spec's fixed
+options merged with its value.  A key both fixed in ``planner_options`` and swept is
+refused (``--grid`` on the command line replaces the fixed one instead).
 
 A **task** is (kind, resolved scenario, swept parameters, planner, its options, tour,
 time limit, seed, trials); its id is a content hash of exactly that, so the same
@@ -129,6 +141,7 @@ REPLICATE_KEYS = ("map.random.seed", "trials.seed")  # swept keys that are repet
 PLAN_INDEPENDENT = ("description", "gas", "sensor", "trials", "map.obstacle_height_m", "map.pipes",
                     "sensing.sweep_step_deg", "sensing.sensor_height_m", "sensing.aim_height_m")
 BLOCK_PLANNERS = "planners"           # a grid block's own planner list
+OPTION_AXIS = "planner_options"      # grid key planner_options.PLANNER.KEY: one planner option swept
 _SPEC_KEYS = ("name", "description", "kind", "scenarios", "overrides", "grid", "planners", "planner_options",
               "tour", "time_limit_s", "timeout_s", "seeds", "trials")
 
@@ -204,9 +217,10 @@ def _decimals(v: float) -> int:
     return max(-int(exponent), 0)
 
 
-def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
+def _values(where: str, key: str, raw: Any, finite: bool = True) -> tuple[Any, ...]:
     """A grid axis: a non-empty list, a scalar, or ``{start, stop[, step]}`` (stop inclusive);
-    every number finite."""
+    every number finite (unless not ``finite``: a planner option may be ``.inf``; a range's
+    numbers always are)."""
     if isinstance(raw, dict):
         unknown = set(raw) - {"start", "stop", "step"}
         if unknown or "start" not in raw or "stop" not in raw:
@@ -233,7 +247,7 @@ def _values(where: str, key: str, raw: Any) -> tuple[Any, ...]:
             digits = max(_decimals(start), _decimals(step))
             vals = [round(start + i * step, digits) for i in range(n)]
         return tuple(vals)
-    bad = _non_finite(raw)
+    bad = _non_finite(raw) if finite else None
     if bad is not None:
         raise GasbenchError(f"{where}: grid '{key}' holds the value {bad!r}; values must be finite numbers")
     if isinstance(raw, list):
@@ -311,8 +325,73 @@ def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]
             raise GasbenchError(f"{where}: {label}: sweep the trials by their keys, e.g. trials.seed: [0, 10], "
                                 "not as a 'trials' mapping")
         out.append({str(k): (tuple(_planner_list(f"{where}: {label}", v)) if k == BLOCK_PLANNERS
-                             else _values(where, str(k), v)) for k, v in block.items()})
+                             else _values(where, str(k), v, finite=option_axis(str(k)) is None))
+                    for k, v in block.items()})
     return tuple(out) or ({},)
+
+
+def option_axis(key: str) -> tuple[str, str] | None:
+    """``(planner, option)`` of a grid key ``planner_options.PLANNER.KEY``, else None (a
+    scenario key).  A planner name may hold dots, an option name does not."""
+    head, _, rest = key.partition(".")
+    if head != OPTION_AXIS:
+        return None
+    planner, _, option = rest.rpartition(".")
+    return planner, option
+
+
+def _option_values(where: str, key: str, values: tuple[Any, ...], fixed: Mapping[str, Mapping[str, Any]],
+                   planners: Sequence[str]) -> tuple[Any, ...]:
+    """The values of the option axis ``key`` of a grid block (``where`` names the file and
+    the block) as JSON values, each checked with the planner's fixed options."""
+    from gasbench.planners.zoo import check_options
+
+    planner, option = option_axis(key) or ("", "")
+    if not planner or not option:
+        raise GasbenchError(f"{where}: grid key '{key}': a planner option axis is "
+                            f"{OPTION_AXIS}.PLANNER.KEY, e.g. {OPTION_AXIS}.conv-spp.patience")
+    if planner not in planners:
+        raise GasbenchError(f"{where}: '{key}': '{planner}' is not a planner of this grid block"
+                            f"{did_you_mean(planner, planners)}; its planners: {', '.join(planners)}")
+    own = fixed.get(planner, {})
+    if option in own:
+        raise GasbenchError(f"{where}: '{key}' is swept here and fixed in planner_options.{planner} "
+                            f"({option}={own[option]!r}); keep one of them")
+    out = []
+    for v in values:
+        value = _json_value(f"{where}: '{key}'", v)
+        try:
+            check_options(planner, {**own, option: value})
+        except GasbenchError as exc:
+            raise GasbenchError(f"{where}: '{key}' = {v!r}: {exc}{_float_text_hint(value)}") from None
+        out.append(value)
+    return tuple(out)
+
+
+def _float_text_hint(value: Any) -> str:
+    """A hint for a number YAML read as text (YAML 1.1 reads ``1e-3`` so), else ""."""
+    if not isinstance(value, str):
+        return ""
+    try:
+        number = float(value)
+    except ValueError:
+        return ""
+    if not math.isfinite(number):
+        return ""
+    return f" (YAML reads {value} as text; write it with a dot, e.g. 1.0e-3 or 0.001)"
+
+
+def _check_option_axes(where: str, raw_grid: Any, grid: tuple[dict[str, tuple[Any, ...]], ...],
+                       planners: Sequence[str], fixed: Mapping[str, Mapping[str, Any]]
+                       ) -> tuple[dict[str, tuple[Any, ...]], ...]:
+    """``grid`` with the values of its planner option axes checked (see :func:`_option_values`)."""
+    out = []
+    for i, block in enumerate(grid):
+        label = f"grid[{i}]" if isinstance(raw_grid, list) else "grid"
+        mine = block.get(BLOCK_PLANNERS, planners)
+        out.append({k: _option_values(f"{where}: {label}", k, v, fixed, mine) if option_axis(k) else v
+                    for k, v in block.items()})
+    return tuple(out)
 
 
 def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str = "") -> SweepSpec:
@@ -375,12 +454,13 @@ def spec_from_dict(data: Mapping[str, Any], where: str = "sweep spec", path: str
         raise GasbenchError(f"{where}: name = {name!r} is not allowed; expected {NAME_RULE}")
     grid = _grid_blocks(where, data.get("grid"))
     every = list(dict.fromkeys([*planners, *(p for b in grid for p in b.get(BLOCK_PLANNERS, ()))]))
+    options = _spec_planner_options(where, data.get("planner_options"), every)
     return SweepSpec(
-        name=name, kind=kind, scenarios=tuple(scenarios), grid=grid,
+        name=name, kind=kind, scenarios=tuple(scenarios),
+        grid=_check_option_axes(where, data.get("grid"), grid, planners, options),
         planners=tuple(planners), overrides=dict(overrides), tour=tour, time_limit_s=number("time_limit_s"),
         timeout_s=number("timeout_s"), seeds=tuple(seeds), trials=trials,
-        description=str(data.get("description") or "").strip(), path=path,
-        planner_options=_spec_planner_options(where, data.get("planner_options"), every),
+        description=str(data.get("description") or "").strip(), path=path, planner_options=options,
     )
 
 
@@ -552,9 +632,23 @@ def _check_disjoint_trials(where: str, tasks: Sequence[Task]) -> None:
                                     f"{a.seed + a.trials}, ...)")
 
 
+def _planner_runs(spec: SweepSpec, block: Mapping[str, tuple[Any, ...]]
+                  ) -> Iterator[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """(planner, its swept option values by grid key, its options) of every planner run of
+    a grid block: one per combination of the block's option axes of that planner (one run
+    for a planner without any), its options the spec's fixed ones and the swept values
+    (each checked when the spec was loaded; no built-in option depends on another)."""
+    for planner in spec.block_planners(block):
+        axes = [k for k in block if (option_axis(k) or ("",))[0] == planner]
+        fixed = spec.planner_options.get(planner, {})
+        for combo in itertools.product(*(block[k] for k in axes)):
+            swept = dict(zip(axes, combo, strict=True))
+            yield planner, swept, {**fixed, **{option_axis(k)[1]: v for k, v in swept.items()}}
+
+
 def expand(spec: SweepSpec) -> list[Task]:
     """All tasks of a spec, in a fixed order (scenario, grid block, grid product, planner,
-    seed); duplicates (same id) kept once.  Every combination is validated against the
+    its option axes' product, seed); duplicates (same id) kept once.  Every combination is validated against the
     scenario here, so a bad key or value fails before anything runs."""
     from gasbench.scenario import apply_overrides
 
@@ -567,7 +661,7 @@ def expand(spec: SweepSpec) -> list[Task]:
         fixed = _spec_files(spec.overrides, spec, f"{where}: overrides") if spec.overrides else {}
         _check_trial_keys(spec, _trial_keys(spec.overrides), f"{where}: overrides")
         for block in spec.grid:
-            keys = [k for k in block if k != BLOCK_PLANNERS]
+            keys = [k for k in block if k != BLOCK_PLANNERS and option_axis(k) is None]
             _check_trial_keys(spec, _trial_keys(block), f"{where}: grid")
             for combo in itertools.product(*(block[k] for k in keys)):
                 params = dict(zip(keys, combo, strict=True))
@@ -581,14 +675,14 @@ def expand(spec: SweepSpec) -> list[Task]:
                 n_trials = (spec.trials or scenario.trials.count) if spec.kind == "run" else 0
                 sd = json.loads(json.dumps(scenario.to_dict()))
                 params = json.loads(json.dumps(params))
-                for planner in spec.block_planners(block):
-                    opts = spec.planner_options.get(planner, {})
+                for planner, swept, opts in _planner_runs(spec, block):
                     for seed in seeds:
                         s = int(seed) if spec.kind == "run" else 0
-                        tid = task_id(spec.kind, sd, params, planner, spec.tour, spec.time_limit_s, s, n_trials,
-                                      opts)
+                        task_params = {**params, **swept}
+                        tid = task_id(spec.kind, sd, task_params, planner, spec.tour, spec.time_limit_s, s,
+                                      n_trials, opts)
                         tasks.setdefault(tid, Task(
-                            id=tid, sweep=spec.name, kind=spec.kind, scenario=scenario.name, params=params,
+                            id=tid, sweep=spec.name, kind=spec.kind, scenario=scenario.name, params=task_params,
                             planner=planner, tour=spec.tour, time_limit_s=spec.time_limit_s, seed=s,
                             trials=n_trials, scenario_dict=sd, timeout_s=spec.timeout_s, planner_options=opts))
     _check_disjoint_trials(where, list(tasks.values()))
@@ -1254,6 +1348,18 @@ def _parse_grid_override(text: str) -> tuple[str, Any]:
     return key.strip(), parsed
 
 
+def _unfix_option(data: dict[str, Any], key: str) -> None:
+    """``--grid planner_options.PLANNER.KEY=...`` replaces that option where the spec
+    (``data``, a spec dict) fixes it: out of its ``planner_options``, which otherwise
+    refuse an option both fixed and swept."""
+    planner, option = option_axis(key) or ("", "")
+    fixed = data.get("planner_options") or {}
+    if option in fixed.get(planner, {}):
+        del fixed[planner][option]
+        if not fixed[planner]:
+            del fixed[planner]
+
+
 def _spec_for_args(args: argparse.Namespace) -> tuple[SweepSpec, Path]:
     """The effective spec and the output folder of a ``gasbench sweep`` call."""
     stored = None
@@ -1284,6 +1390,7 @@ def _spec_for_args(args: argparse.Namespace) -> tuple[SweepSpec, Path]:
             b[key] = values
         if not data["grid"]:
             data["grid"] = blocks
+        _unfix_option(data, key)
         changed = True
     for flag, value in (("--time-limit", args.time_limit), ("--timeout", args.timeout)):
         check_time_limit(value, flag)  # worded as gasbench plan and compare word --time-limit
@@ -1416,7 +1523,8 @@ def register_cli(sub: argparse._SubParsersAction, commands: dict[str, Callable[[
                    help="run on a Dask cluster instead (e.g. tcp://10.0.0.5:8786); needs gasbench[dist]")
     p.add_argument("--grid", action="append", metavar="KEY=V1,V2",
                    help="replace one grid axis in every grid block that has it (else add it to the first "
-                        "block); repeatable, e.g. --grid map.random.n=3,6,9")
+                        "block); repeatable, e.g. --grid map.random.n=3,6,9; a planner option: --grid "
+                        "planner_options.conv-spp.patience=3,5,10 (replaces the spec's fixed value)")
     p.add_argument("--time-limit", type=float, metavar="S", help="replace the spec's time_limit_s (exact solvers)")
     p.add_argument("--timeout", type=float, metavar="S", help="replace the spec's per-task timeout_s")
     p.add_argument("--retry-failed", action="store_true", help="also rerun tasks recorded as error or timeout")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 
 import numpy as np
 import pytest
@@ -330,3 +331,112 @@ def test_the_sweep_report_names_the_planner_options_of_its_tasks(tmp_path):
     with cf.ThreadPoolExecutor(1) as ex:
         run_sweep(expand(_spec(planners=["greedy"])), plain, ex, meta={"spec": {"spec": _spec().to_dict()}})
     assert "planner options" not in write_report(plain, figures=False).text
+
+
+# -- planner options as grid axes (a parameter study in one sweep) ---------------------------
+
+PATIENCE = "planner_options.conv-spp.patience"
+
+
+def _study(values, **kw):
+    return _spec(grid={"map.random.n": [6, 8], PATIENCE: values}, **kw)
+
+
+def test_an_option_axis_multiplies_only_its_planners_tasks():
+    tasks = expand(_study([3, 5, 10], planner_options={"conv-spp": {"max_iterations": 20}}))
+    conv = [t for t in tasks if t.planner == "conv-spp"]
+    greedy = [t for t in tasks if t.planner == "greedy"]
+    assert len(conv) == 2 * 3 and len(greedy) == 2  # greedy runs once per map, not once per patience
+    assert [t.planner_options for t in conv[:3]] == [{"max_iterations": 20, "patience": p} for p in (3, 5, 10)]
+    assert [t.params[PATIENCE] for t in conv[:3]] == [3, 5, 10]
+    assert all(PATIENCE not in t.params and t.planner_options == {} for t in greedy)
+    # the tasks of a planner the axis does not touch keep the ids they had without it
+    plain = expand(_spec(grid={"map.random.n": [6, 8]}))
+    assert [t.id for t in greedy] == [t.id for t in plain if t.planner == "greedy"]
+    assert len({t.id for t in tasks}) == len(tasks) == 8
+
+
+def test_an_option_axis_is_checked_at_load_naming_the_file_and_the_key(tmp_path):
+    f = tmp_path / "s.yaml"
+    base = "name: s\nkind: plan\nscenarios: [random-8]\nplanners: [conv-spp, greedy]\n"
+    cases = {
+        f"grid: {{{PATIENCE}: [3, 0]}}": f"grid: '{PATIENCE}' = 0: conv-spp option patience=0; allowed",
+        "grid: {planner_options.conv-spp.patiense: [3]}": "grid: 'planner_options.conv-spp.patiense' = 3: planner "
+                                                         "'conv-spp': unknown option 'patiense' (did you mean",
+        "grid: [{planner_options.greedy.seed: [1]}]": "grid[0]: 'planner_options.greedy.seed' = 1: planner 'greedy': "
+                                                      "unknown option 'seed'",
+        "grid: [{planner_options.exact.mip_gap: [0.1]}]": "grid[0]: 'planner_options.exact.mip_gap': 'exact' is not "
+                                                          "a planner of this grid block; its planners: conv-spp",
+        "grid: [{planners: [greedy], planner_options.conv-spp.tau: [0.1]}]": "grid[0]: 'planner_options.conv-spp.tau'"
+                                                                            ": 'conv-spp' is not a planner of this",
+        "grid: {planner_options.conv-spp: [3]}": "grid: grid key 'planner_options.conv-spp': a planner option axis "
+                                                 "is planner_options.PLANNER.KEY",
+        "grid: {planner_options.conv-spp.tau: [1e-3]}": "conv-spp option tau='1e-3'; allowed: a number in (0, 1) "
+                                                        "(YAML reads 1e-3 as text; write it with a dot",
+        f"grid: {{{PATIENCE}: [3]}}\nplanner_options: {{conv-spp: {{patience: 5}}}}":
+            f"grid: '{PATIENCE}' is swept here and fixed in planner_options.conv-spp (patience=5); keep one of them",
+    }
+    for text, says in cases.items():
+        f.write_text(base + text + "\n")
+        with pytest.raises(GasbenchError) as info:
+            load_spec(f)
+        assert str(info.value).startswith(f"{f}: ") and says in str(info.value), str(info.value)
+    # values are checked with the planner's fixed options, and a spec round-trips (resume)
+    f.write_text(base + f"grid: {{{PATIENCE}: [3, 5]}}\nplanner_options: {{conv-spp: {{max_iterations: 2}}}}\n")
+    spec = load_spec(f)
+    assert sorted(t.id for t in expand(spec_from_dict(spec.to_dict()))) == sorted(t.id for t in expand(spec))
+
+
+def test_two_option_axes_of_one_planner_make_their_product_and_may_hold_inf(tmp_path):
+    """Options are not scenario values: ``.inf`` (no ILP time limit) is a value to sweep."""
+    spec = _spec(grid={"planner_options.conv-spp.ilp_time_limit": [10, math.inf], PATIENCE: [3, 5]})
+    conv = [t.planner_options for t in expand(spec) if t.planner == "conv-spp"]
+    assert conv == [{"ilp_time_limit": t, "patience": p} for t in (10, math.inf) for p in (3, 5)]
+    summary = _run(spec, tmp_path)
+    assert (summary.done, summary.ok) == (5, 5)
+    from gasbench.report import UNSET, write_report
+
+    values = write_report(tmp_path, figures=False).summary["planner_options.conv-spp.ilp_time_limit"].tolist()
+    assert values.count(UNSET) == 1  # greedy
+    assert sorted(v for v in values if v != UNSET) == [10, 10, math.inf, math.inf]
+
+
+def test_grid_on_the_command_line_sweeps_an_option_in_place_of_the_fixed_value(tmp_path, capsys):
+    f = tmp_path / "s.yaml"
+    f.write_text("name: s\nkind: plan\nscenarios: [random-8]\nplanners: [conv-spp, greedy]\n"
+                 "planner_options: {conv-spp: {patience: 5, max_iterations: 20}}\n")
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o"), "--dry-run", "--grid", f"{PATIENCE}=3,10"]) == 0
+    out = capsys.readouterr().out
+    assert "3 plan task(s)" in out and f'"{PATIENCE}": 3}}' in out and f'"{PATIENCE}": 10}}' in out
+
+
+def _run(spec, folder):
+    import concurrent.futures as cf
+
+    from gasbench.sweep import run_sweep
+
+    with cf.ThreadPoolExecutor(1) as ex:
+        return run_sweep(expand(spec), folder, ex, meta={"spec": {"spec": spec.to_dict(), "path": ""}})
+
+
+def test_the_report_has_a_row_per_option_value_and_the_other_planners_once(tmp_path):
+    from gasbench.report import UNSET, _share_other_planners, write_report
+
+    spec = _spec(grid={PATIENCE: [3, 5]}, planners=["conv-spp", "greedy", "random"])
+    _run(spec, tmp_path)
+    rep = write_report(tmp_path, figures=False)
+    rows = rep.summary[["planner", PATIENCE, "tasks"]].values.tolist()
+    assert rows == [["conv-spp", 3, 1], ["conv-spp", 5, 1], ["greedy", UNSET, 1], ["random", UNSET, 1]]
+    assert f"planner options: swept: {PATIENCE}" in rep.text.splitlines()
+    assert rep.results.loc[rep.results["planner"] == "greedy", PATIENCE].isna().all()  # empty in results.csv
+    # Fig. 7 panels by the option: the other planners are drawn beside conv-SPP in each
+    panels = _share_other_planners(rep.results, [PATIENCE])
+    assert sorted(panels.groupby(PATIENCE)["planner"].apply(sorted).tolist()) == \
+        [["conv-spp", "greedy", "random"]] * 2
+
+
+def test_a_resumed_sweep_with_one_more_option_value_runs_only_the_new_tasks(tmp_path):
+    first = _run(_study([3, 5]), tmp_path)
+    assert (first.done, first.ok) == (6, 6)
+    again = _run(_study([3, 5, 10]), tmp_path)
+    assert (again.done, again.skipped) == (2, 6)  # patience 10 on both maps; greedy's tasks are the same

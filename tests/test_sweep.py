@@ -42,7 +42,7 @@ from gasbench.sweep import (
 
 REPO = Path(__file__).resolve().parents[1]
 SMOKE = REPO / "experiments" / "smoke.yaml"
-EXPERIMENTS = ["fig7.yaml", "table1.yaml", "sensitivity.yaml", "smoke.yaml"]
+EXPERIMENTS = ["fig7.yaml", "table1.yaml", "sensitivity.yaml", "smoke.yaml", "convspp_params.yaml"]
 
 
 def _spec(**kw):
