@@ -44,6 +44,8 @@ from gasbench.grid import OccupancyGrid
 __all__ = ["Candidates", "SensorGeometry", "build_candidates", "crossings", "sector_offsets"]
 
 _EPS = 1e-9
+#: Bytes of gathered packed rows per chunk of the blocking OR in :func:`build_candidates`.
+_OR_CHUNK_BYTES = 64 << 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -362,11 +364,11 @@ def build_candidates(grid: OccupancyGrid, geometry: SensorGeometry) -> Candidate
         ptr.append(ptr[-1] + len(cells) + len(corners) + 1)
     ref = np.concatenate(refs).astype(np.intp) if refs else np.zeros(0, dtype=np.intp)  # r < 1 cell: own cell only
 
-    # blocked[u] = OR of the referenced rows, in chunks of ~64 MB of gathered rows.
+    # blocked[u] = OR of the referenced rows, in chunks of ~_OR_CHUNK_BYTES of gathered rows.
     ptr_full = np.asarray(ptr, dtype=np.intp)
     m_used = len(idx_used)
     blocked = np.empty((m_used, table.shape[1]), dtype=np.uint64)
-    budget = max(1, (64 << 20) // (8 * table.shape[1]))
+    budget = max(1, _OR_CHUNK_BYTES // (8 * table.shape[1]))  # rows per chunk
     start = 0
     while start < m_used:
         stop = int(np.searchsorted(ptr_full, ptr_full[start] + budget, side="right")) - 1

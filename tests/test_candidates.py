@@ -213,3 +213,44 @@ def test_radius_below_one_cell_sees_only_the_own_cell():
     assert blind.V.nnz == 0
     with pytest.raises(InfeasibleError, match=r"5 free cell\(s\) seen by no candidate: \(row 0, col 0\)"):
         check_coverable(blind)
+
+
+def test_a_radius_from_metres_that_rounds_below_a_whole_cell_still_reaches_it():
+    # 0.3 m / 0.1 m is 2.9999999999999996 cells: the cell 3 away lies on the sector's
+    # boundary (inclusive up to 1e-9) and is seen, as the reference sees it
+    geom = SensorGeometry(1, 0.3 / 0.1, math.radians(10))
+    assert geom.radius_cells < 3
+    g = from_ascii(".....")
+    c = build_candidates(g, geom)
+    assert sorted(c.seen_by(0).tolist()) == [0, 1, 2, 3]
+    assert np.array_equal(c.V.toarray(), visibility_reference(g, geom))
+
+
+def test_a_zero_field_of_view_is_an_error():
+    with pytest.raises(GasbenchError, match="field of view must be in"):
+        SensorGeometry(4, 5.0, 0.0)
+
+
+@pytest.mark.parametrize("chunk_rows", [1, 7, 50])
+def test_the_blocking_or_in_small_chunks_gives_the_same_matrix(monkeypatch, chunk_rows):
+    """Large maps OR their blocking rows in chunks; chunks of a few rows (some smaller than
+    one offset's crossing list) must give the matrix of the reference."""
+    import gasbench.candidates as cand
+
+    g = random_map(9, 0.2, seed=2, connected=False)
+    geom = SensorGeometry(4, 5.0, math.radians(180))
+    words = (g.shape[0] * g.shape[1] + 63) // 64
+    monkeypatch.setattr(cand, "_OR_CHUNK_BYTES", chunk_rows * 8 * words)
+    assert np.array_equal(build_candidates(g, geom).V.toarray(), visibility_reference(g, geom))
+
+
+def test_uncovered_lists_exactly_the_cells_no_selected_candidate_sees():
+    c = build_candidates(random_map(6, 0.2, seed=3), SensorGeometry(4, 2.5, math.radians(90)))
+    dense = c.V.toarray()
+    rng = np.random.default_rng(0)
+    for k in (1, 2, 5, 12):
+        sel = rng.choice(c.n, size=k, replace=False)
+        expected = np.flatnonzero(~dense[:, sel].any(axis=1))
+        assert c.uncovered(sel).tolist() == expected.tolist()
+        assert c.covers_all(sel) == (expected.size == 0)
+    assert c.uncovered(np.zeros(0, dtype=int)).tolist() == list(range(c.n_free))
