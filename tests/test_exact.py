@@ -184,3 +184,34 @@ def test_large_costs_off_a_grid_are_not_taken_as_integral() -> None:
     # optimum 4e8 + 1.5); [0, 3] is within the relative tolerance 1e-9 of the optimum
     assert res.bound <= 4e8 + 1.5 + 1e-6
     assert res.objective <= (4e8 + 1.5) * (1 + 1e-9)
+
+
+def test_the_start_is_made_irredundant() -> None:
+    """Every candidate as warm start: the start drops each column whose cells others all
+    see, dearest first, so what is left is a cover no column of which can go."""
+    V = sp.csr_matrix(build_candidates(random_map(5, 0.1, seed=4), SensorGeometry(4, 2, math.radians(90))).V)
+    cost = np.ones(V.shape[1])
+    res = solve_exact(V, cost, warm_start=np.arange(V.shape[1]))
+    # the reduced problem keeps 10 of 92 columns (3 fixed): taking all 10 would be redundant
+    assert res.optimal and res.info["reduced_cols"] == 10 and res.info["fixed_by_reduction"] == 3
+    assert res.info["start_objective"] == res.objective == 7.0
+
+
+def test_a_gap_of_one_is_refused() -> None:
+    from gasbench.errors import GasbenchError
+
+    with pytest.raises(GasbenchError, match=r"mip_gap must be a number in \[0, 1\), got 1.0"):
+        solve_exact(sp.eye(2, format="csr"), np.ones(2), mip_gap=1.0)
+
+
+def test_an_lp_bound_that_rounds_up_to_the_start_proves_it_without_branching() -> None:
+    """Unit costs: the LP bound 6.2 (3 fixed + 3.2) rounds up to 7 configurations, which
+    the irredundant greedy start attains: optimal, and HiGHS's branch and bound never runs."""
+    V = sp.csr_matrix(build_candidates(random_map(5, 0.1, seed=4), SensorGeometry(4, 2, math.radians(90))).V)
+    res = solve_exact(V, np.ones(V.shape[1]))
+    assert res.info["lp_bound"] == pytest.approx(6.2) and res.info["start_objective"] == 7.0
+    assert res.optimal and res.objective == res.bound == 7.0
+    assert "nodes" not in res.info and "highs_status" not in res.info
+    # in half-units (cost 0.5 each) it is the same problem, rounded in units of 0.5
+    half = solve_exact(V, np.full(V.shape[1], 0.5))
+    assert half.optimal and half.objective == 3.5 and "nodes" not in half.info

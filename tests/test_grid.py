@@ -10,6 +10,7 @@ import yaml
 
 from gasbench.errors import GasbenchError
 from gasbench.grid import (
+    OccupancyGrid,
     from_ascii,
     load_ros_map,
     random_map,
@@ -348,3 +349,48 @@ def test_files_that_are_folders_or_not_text_are_named(tmp_path):
     (tmp_path / "img.pgm").mkdir()
     with pytest.raises(GasbenchError, match=r"img\.pgm: the PGM image is a folder"):
         load_ros_map(write_yaml(tmp_path / "n.yaml", "img.pgm"))
+
+
+def test_cell_world_and_contains_conventions():
+    """Row 0 is the bottom row, column 0 the left one; a cell's centre is half a cell in;
+    a point on a cell's lower-left edge belongs to it; contains() is exactly the grid."""
+    g = from_ascii("...\n...", cell_size=0.5, origin=(1.0, -2.0))  # 2 rows x 3 cols
+    assert g.extent == (1.0, 2.5, -2.0, -1.0)  # x spans the 3 columns, y the 2 rows
+    assert g.span_text() == "x 1..2.5 m and y -2..-1 m"
+    x, y = g.cell_to_world(np.array([0, 1]), np.array([2, 0]))
+    assert x.tolist() == [2.25, 1.25] and y.tolist() == [-1.75, -1.25]
+    r, c = g.world_to_cell(np.array([1.0, 2.49, 0.99]), np.array([-2.0, -1.01, -1.5]))
+    assert r.tolist() == [0, 1, 1] and c.tolist() == [0, 2, -1]
+    rows, cols = np.meshgrid(np.arange(-1, 4), np.arange(-1, 5), indexing="ij")
+    inside = (rows >= 0) & (rows < 2) & (cols >= 0) & (cols < 3)
+    assert np.array_equal(g.contains(rows, cols), inside)
+
+
+def test_free_components_are_four_connected():
+    """A robot cannot squeeze between two obstacles touching at a corner: free cells that
+    meet only diagonally are separate components (and random_map redraws such maps)."""
+    g = from_ascii("""
+        .#
+        #.
+    """)
+    labels, n = g.free_components()
+    assert n == 2 and labels[0, 1] != labels[1, 0] and labels[0, 0] == labels[1, 1] == 0
+
+
+def test_occupied_wins_over_unknown_so_every_cell_is_in_exactly_one_layer():
+    occ = np.array([[True, False], [False, False]])
+    unk = np.array([[True, True], [False, False]])
+    g = OccupancyGrid(occ, unk, 1.0)
+    assert g.unknown.tolist() == [[False, True], [False, False]]
+    assert (g.free.astype(int) + g.occupied + g.unknown == 1).all()
+    assert (g.n_free, g.n_occupied, g.n_unknown) == (2, 1, 1)
+
+
+def test_resample_keeps_a_partial_last_cell():
+    """5 pixels of 0.1 m in cells of 0.2 m: the third cell covers the last pixel alone, so
+    an obstacle there is not lost off the edge of the planning grid."""
+    g = from_ascii("....#\n.....", cell_size=0.1)
+    r = resample(g, 0.2)
+    assert r.shape == (1, 3)
+    assert r.occupied.tolist() == [[False, False, True]]
+    assert r.extent[1] == pytest.approx(0.6)

@@ -183,3 +183,47 @@ def test_cvxpy_lp_matches_full(case) -> None:
     lp = CvxpyLP(A, cost, "HIGHS")
     for c, obj in zip(costs[:2], objs[:2], strict=True):
         _check(lp.solve(c), A, c, obj, 1e-6)
+
+
+def test_an_lp_that_does_not_solve_is_an_error_naming_highs_status() -> None:
+    """A cell no column sees makes the LP infeasible: an error, not a silent x."""
+    from gasbench.errors import GasbenchError
+    from gasbench.planners.lp import highs, pass_cover_model, run_lp
+
+    h = highs()
+    pass_cover_model(h, sp.csc_matrix(np.array([[1, 1], [0, 0]], dtype=bool)), np.ones(2), integer=False)
+    with pytest.raises(GasbenchError, match=r"conv-SPP LP did not solve \(HiGHS: Infeasible\)"):
+        run_lp(h)
+
+
+def test_cover_mip_keeps_its_start_as_the_incumbent_at_a_node_limit_of_zero() -> None:
+    """A node limit of 0 stops HiGHS before it finds a cover of its own on this map: the
+    start is the incumbent returned (conv-SPP's support ILP relies on it, see
+    ``_support_ilp``); without a start there is none."""
+    from gasbench.grid import random_map
+    from gasbench.planners.greedy import greedy_core
+    from gasbench.planners.lp import cover_mip
+
+    V = build_candidates(random_map(12, 0.1, seed=0), SensorGeometry(4, 6, math.radians(90))).V
+    A = sp.csc_matrix(V)
+    cost = np.ones(A.shape[1])
+    start = np.zeros(A.shape[1])
+    start[greedy_core(sp.csr_matrix(A.T), cost, np.zeros(A.shape[0], dtype=bool))] = 1.0
+    x, obj, _, status, nodes = cover_mip(A, cost, 20, start=start, node_limit=0)
+    assert status == "Solution limit reached" and nodes == 0
+    assert x is not None and np.array_equal(x > 0.5, start > 0.5) and obj == start.sum() == 11
+    assert cover_mip(A, cost, 20, node_limit=0)[0] is None
+
+
+@pytest.mark.parametrize("cls", [ColumnGenerationLP, RowColumnGenerationLP])
+def test_generation_lps_take_a_column_that_prices_out_by_a_hair(cls) -> None:
+    """Built for costs under which greedy starts from columns 0 and 1, re-solved with
+    costs under which column 2 (both cells) is cheaper by 1e-4: the duals price it at
+    -1e-4, it joins the master and the LP optimum is 2 - 1e-4, as the full LP's."""
+    A = sp.csc_matrix(np.array([[1, 0, 1], [0, 1, 1]], dtype=bool))
+    lp = cls(A, np.array([1.0, 1.0, 3.0]))
+    c = np.array([1.0, 1.0, 2.0 - 1e-4])
+    full = FullHighsLP(A, c)
+    expected = float(c @ full.solve(c))
+    assert expected == pytest.approx(2.0 - 1e-4, abs=1e-12)
+    _check(lp.solve(c), A, c, expected, 1e-9)

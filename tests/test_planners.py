@@ -389,6 +389,18 @@ def test_conv_spp_repairs_a_support_that_misses_cells():
     assert cs.status == CoverStatus.REPAIRED and c.covers_all(cs.selected)
 
 
+def test_the_repair_keeps_what_was_selected_and_completes_it():
+    """With reductions first, a support that misses cells still leaves the columns the
+    reductions fixed (here the only one seeing some cell): the repair adds greedy picks
+    to them, it does not start over without them."""
+    c, cost = problem(12, 6, 90, seed=3)
+    cs = conv_spp(c.V, cost, ConvSPPOptions(tau=0.999, fix_threshold=None, reduce_rounds=3))
+    assert cs.info["fixed_by_reduction"] == 1 and cs.info["support_ilp_status"] == "support misses cells"
+    assert cs.status == CoverStatus.REPAIRED and c.covers_all(cs.selected)
+    fixed = reduce_cover(c.V, cost / cost.max(), max_rounds=3).fixed
+    assert set(fixed.tolist()) <= set(cs.selected.tolist())
+
+
 def test_zero_sensing_time_is_an_optimal_zero_cost_plan():
     c, _ = problem(8, 4, 90, seed=0)
     for planner in ("conv-spp", "exact", "greedy"):
@@ -722,3 +734,60 @@ def test_pose_graph_steps_and_their_times():
     assert heading_index(math.pi / 2, 4) == 1 and heading_index(-math.pi / 2, 4) == 3
     for a, b in ((g.node(0, 1), g.node(3, 1)), (g.node(0, 0), g.node(1, 0)), (g.node(0, 0), g.node(0, 1))):
         assert g.edge_cost(a, b) == pytest.approx(step_time(g.pose(a), g.pose(b), 2.0, 3.0))
+
+
+@pytest.mark.parametrize("patience", [1, 2, 3])
+def test_conv_spp_stops_after_patience_iterations_without_a_smaller_support(patience):
+    """The stopping rule of Algorithm 1: a support no smaller than the best so far is a
+    stale iteration; the loop ends at the ``patience``-th stale one in a row.  This map's
+    supports run 45, 26, 23, 23, 22, 22, ...: equal supports count as stale."""
+    c, cost = problem(12, 6, 90, seed=3)
+    supports = [t["support"] for t in conv_spp(c.V, cost, ConvSPPOptions(patience=patience)).trace]
+    best, stale = math.inf, 0
+    for i, s in enumerate(supports):
+        best, stale = (s, 0) if s < best else (best, stale + 1)
+        if stale >= patience:
+            assert i == len(supports) - 1, supports
+            break
+    else:
+        raise AssertionError(f"the loop ran on without {patience} stale iterations: {supports}")
+    capped = conv_spp(c.V, cost, ConvSPPOptions(patience=50, max_iterations=2))
+    assert len(capped.trace) == 2 and c.covers_all(capped.selected)
+
+
+def test_conv_spp_stops_once_the_support_is_at_most_the_target():
+    c, cost = problem(12, 6, 90, seed=3)
+    first = conv_spp(c.V, cost).trace[0]["support"]
+    assert len(conv_spp(c.V, cost, ConvSPPOptions(support_target=first)).trace) == 1
+    assert len(conv_spp(c.V, cost, ConvSPPOptions(support_target=first - 1)).trace) > 1
+
+
+def test_conv_spp_fixes_the_columns_at_or_above_the_fix_threshold():
+    """On this map the last LP has one column at exactly 1 and seven more in [0.5, 0.99):
+    ``fix_threshold`` is inclusive (1.0 fixes the ones) and is the threshold used."""
+    c, cost = problem(12, 6, 90, seed=3)
+    fixed = {t: conv_spp(c.V, cost, ConvSPPOptions(fix_threshold=t)).info["fixed_by_lp"] for t in (1.0, 0.99, 0.5)}
+    assert fixed[1.0] == fixed[0.99] == 1 and fixed[0.5] == 8
+    assert conv_spp(c.V, cost, ConvSPPOptions(fix_threshold=None)).info["fixed_by_lp"] == 0
+
+
+def test_conv_spp_bound_counts_the_columns_the_reductions_fix():
+    """With reductions before the LPs, the lower bound is the fixed columns' cost plus the
+    reduced LP: it equals the first LP objective in the trace, lies between the full LP
+    optimum and the ILP optimum."""
+    from gasbench.planners.lp import FullHighsLP
+
+    c, cost = problem(12, 6, 90, seed=3)
+    cs = conv_spp(c.V, cost, ConvSPPOptions(reduce_rounds=3))
+    assert cs.info["fixed_by_reduction"] >= 1
+    A = sp.csc_matrix(c.V)
+    full_lp = float(cost @ FullHighsLP(A, cost).solve(cost))
+    assert cs.lower_bound == pytest.approx(cs.trace[0]["lp_objective"])
+    assert full_lp - 1e-9 <= cs.lower_bound <= exact_cover(c.V, cost).objective + 1e-9
+
+
+def test_greedy_lower_bound_is_its_objective_over_the_harmonic_number():
+    # the largest set sees 3 cells: H(3) = 1 + 1/2 + 1/3
+    V = sp.csr_matrix(np.array([[1, 0, 0], [1, 1, 0], [1, 0, 1], [0, 1, 1]], dtype=bool))
+    gr = greedy_cover(V, np.ones(3))
+    assert gr.objective == 2.0 and gr.lower_bound == pytest.approx(2.0 / (1 + 1 / 2 + 1 / 3))
