@@ -220,7 +220,7 @@ def test_support_ilp_reduction_keeps_the_support_optimum(seed):
 
 
 @pytest.mark.parametrize(("n", "r", "fov", "seed"), [(10, 15, 180, 0), (15, 15, 90, 1), (20, 15, 180, 2),
-                                                     (26, 30, 180, 1)])
+                                                     pytest.param(26, 30, 180, 1, marks=pytest.mark.slow)])
 def test_bound_exact_convspp_greedy_order(n, r, fov, seed):
     c, cost = problem(n, r, fov, seed)
     cs = conv_spp(c.V, cost)
