@@ -352,66 +352,102 @@ def _write_trials(trials, out: Path) -> None:
 
 @_command("run")
 def _cmd_run(args: argparse.Namespace) -> int:
-    import json
-
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gasbench.pipeline import load_problem
 
-    from gasbench.evaluate import run_trials, table1, trial_frames
-    from gasbench.grid import save_ros_map
-    from gasbench.plots import plot_summary, plot_trial
-    from gasbench.progress import Progress
+    _check_run_args(args)
+    options = _cover_options(args)
+    scenario = _scenario_from_args(args)
+    n_trials = args.trials or scenario.trials.count
+    first_seed = scenario.trials.seed if args.seed is None else args.seed
+    seeds = list(range(first_seed, first_seed + n_trials))
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = _fresh_dir(Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{stamp}", args.force)
+    problem = load_problem(scenario)
+    places = _leak_places(args, scenario, problem.grid, seeds)  # every trial's leaks, before planning
+    res = _planning_result(args, options, scenario, problem)
+    _print_plan_summary(res)
+    plan = _save_run_plan(args, res, scenario, seeds, stamp, out)
+    frames = _run_trials_saving_each(args, scenario, plan, res.problem, seeds, out)
+    if frames is None:
+        return 130  # interrupted; the finished trials are kept
+    table = _save_run_results(frames, scenario, seeds, out)
+    _out("")
+    _out(f"Table I ({scenario.name}, {args.planner}, seeds {seeds[0]}..{seeds[-1]})")
+    _out(table)
+    _plot_run(frames, scenario, plan, res.problem, places, out)
+    _print_run_stats(frames)
+    _out(f"wrote {out}/: run.json plan.json grid.yaml trials.csv timings.csv configurations.csv sources.csv "
+         f"table1.md trial_XX.png summary.png")
+    return 0 if (frames.trials["status"] == "ok").all() else 1
 
+
+def _check_run_args(args: argparse.Namespace) -> None:
+    """``--trials``, ``--workers`` and ``--seed`` in range, before anything is loaded."""
     if args.trials is not None and args.trials < 1:
         raise GasbenchError(f"--trials must be >= 1, got {args.trials}")
     if args.workers < 1:
         raise GasbenchError(f"--workers must be >= 1, got {args.workers}")
     if args.seed is not None and args.seed < 0:
         raise GasbenchError(f"--seed must be >= 0, got {args.seed}")
-    options = _cover_options(args)
-    scenario = _scenario_from_args(args)
-    n_trials = args.trials or scenario.trials.count
-    seed = scenario.trials.seed if args.seed is None else args.seed
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = _fresh_dir(Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{stamp}", args.force)
-    from gasbench.evaluate import draw_trial, gas_map, idle_pipes, placement_cells, trial_rng, unplaceable_trials
-    from gasbench.pipeline import load_problem
 
-    problem = load_problem(scenario)
-    for i in idle_pipes(scenario, problem.grid):
+
+def _leak_places(args: argparse.Namespace, scenario, grid, seeds: Sequence[int]):
+    """The cells leaks are placed in (:func:`gasbench.evaluate.placement_cells`), after
+    drawing every trial's leaks: pipes no leak can go on and trials that cannot place
+    their leaks are warned of on stderr (those trials become failed rows); if no trial
+    can, that is the error, naming the ``--set`` values that may be the cause."""
+    from gasbench.evaluate import idle_pipes, placement_cells, unplaceable_trials
+
+    for i in idle_pipes(scenario, grid):
         print(f"gasbench run: warning: {scenario.map.pipes}: pipes[{i}] has no point in a free cell beside a wall "
               "(off the map, or away from the walls); no leak is placed on it", file=sys.stderr)
-    places = placement_cells(scenario, problem.grid)
-    # Every trial's leaks, before planning: trials that cannot place them are named up
-    # front and recorded as failed; if none can, that is the error.
-    unplaced = unplaceable_trials(scenario, problem.grid, range(seed, seed + n_trials), places)
+    places = placement_cells(scenario, grid)
+    unplaced = unplaceable_trials(scenario, grid, seeds, places)
     if unplaced:
         given = [k for k in ("gas.sources.count", "gas.sources.min_spacing_m", "gas.sources.placement")
                  if k in _parse_settings(getattr(args, "settings", []))]
         origin = f" ({', '.join(given)} from --set)" if given else ""
         first = next(iter(unplaced.values()))
-        if len(unplaced) == n_trials:
+        if len(unplaced) == len(seeds):
             raise GasbenchError(f"no trial can place its leaks: {first}{origin}")
         seeds_text = ", ".join(map(str, list(unplaced)[:8])) + (", ..." if len(unplaced) > 8 else "")
-        print(f"gasbench run: warning: {len(unplaced)} of {n_trials} trials cannot place their leaks (seeds "
+        print(f"gasbench run: warning: {len(unplaced)} of {len(seeds)} trials cannot place their leaks (seeds "
               f"{seeds_text}) and will be failed rows: {first}{origin}", file=sys.stderr)
-    res = _planning_result(args, options, scenario, problem)
-    _print_plan_summary(res)
+    return places
+
+
+def _save_run_plan(args: argparse.Namespace, res, scenario, seeds: Sequence[int], stamp: str, out: Path):
+    """Write the run folder's grid.yaml + .pgm, plan.json (naming grid.yaml) and run.json
+    (command line, resolved scenario, seeds, planner, versions, start time ``stamp``);
+    returns the plan as saved."""
     import dataclasses
+    import json
+
+    from gasbench.grid import save_ros_map
 
     plan = dataclasses.replace(res.plan, grid={**res.plan.grid, "file": "grid.yaml"})
     save_ros_map(res.problem.grid, out, "grid")
     plan.save(out / "plan.json")
     (out / "run.json").write_text(json.dumps({
-        "command": ["gasbench", *args.argv], "scenario": scenario.to_dict(), "seed": seed, "trials": n_trials,
+        "command": ["gasbench", *args.argv], "scenario": scenario.to_dict(), "seed": seeds[0], "trials": len(seeds),
         "planner": args.planner, "planner_options": plan.planner_options, "tour": args.tour,
         "workers": args.workers, "versions": package_versions(),
         "started": stamp,
     }, indent=1, default=str))
-    seeds = list(range(seed, seed + n_trials))
-    progress = Progress(n_trials, "trials")
+    return plan
+
+
+def _run_trials_saving_each(args: argparse.Namespace, scenario, plan, problem, seeds: Sequence[int], out: Path):
+    """Run the trials of ``seeds`` with a progress line, rewriting trials.csv and
+    timings.csv as each one finishes; returns their frames, or None when interrupted
+    (Ctrl-C), after keeping the finished trials' configurations.csv and sources.csv too."""
+    from gasbench.evaluate import run_trials, trial_frames
+    from gasbench.progress import Progress
+
+    progress = Progress(len(seeds), "trials")
     rows: dict[int, dict] = {}
     parts: tuple[dict, dict] = ({}, {})  # configurations, sources
 
@@ -424,8 +460,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress.step(row["status"], f"(seed {row['seed']}: {row['status']})")
 
     try:
-        trials, confs, sources = run_trials(scenario, plan, res.problem.grid, res.problem.cands, seeds,
-                                   planner=args.planner, workers=args.workers, on_trial=on_trial)
+        return run_trials(scenario, plan, problem.grid, problem.cands, seeds,
+                          planner=args.planner, workers=args.workers, on_trial=on_trial)
     except KeyboardInterrupt:
         kept = []
         done = trial_frames(seeds, rows, *parts)
@@ -435,16 +471,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 kept.append(name)
         print(f"\ninterrupted: {len(rows)} finished trial(s) kept in {out / 'trials.csv'}"
               + "".join(f" and {name}" for name in kept), file=sys.stderr)
-        return 130
+        return None
+
+
+def _save_run_results(frames, scenario, seeds: Sequence[int], out: Path) -> str:
+    """Write trials.csv, timings.csv, configurations.csv, sources.csv and table1.md of
+    the finished run; returns Table I (markdown)."""
+    from gasbench.evaluate import table1
+
+    trials, confs, sources = frames
     _write_trials(trials, out)
     confs.to_csv(out / "configurations.csv", index=False)
     sources.to_csv(out / "sources.csv", index=False)
     table = table1(trials)
-    (out / "table1.md").write_text(f"# Table I: {scenario.name}, {n_trials} trials, seed {seed}\n\n{table}\n")
-    _out("")
-    _out(f"Table I ({scenario.name}, {args.planner}, seeds {seeds[0]}..{seeds[-1]})")
-    _out(table)
-    grid = res.problem.grid
+    (out / "table1.md").write_text(f"# Table I: {scenario.name}, {len(seeds)} trials, seed {seeds[0]}\n\n{table}\n")
+    return table
+
+
+def _plot_run(frames, scenario, plan, problem, places, out: Path) -> None:
+    """Draw trial_XX.png of every trial that ran (XX its number in the run) and summary.png."""
+    import matplotlib.pyplot as plt
+
+    from gasbench.evaluate import draw_trial, gas_map, trial_rng
+    from gasbench.plots import plot_summary, plot_trial
+
+    trials, confs, sources = frames
+    grid = problem.grid
     for t, (_, row) in enumerate(trials.iterrows(), start=1):
         if row["status"] != "ok":
             continue
@@ -457,18 +509,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
                          title=f"trial {t} (seed {row['seed']}): {row['detected']}/{row['sources']} detected, "
                                f"{row['false_positives']} FP, {row['false_negatives']} FN",
                          gas=gas_map(scenario, grid, setup), wind=(setup.wind.direction, setup.wind.speed),
-                         detected=leaks["detected"].to_numpy(dtype=bool), cands=res.problem.cands)
+                         detected=leaks["detected"].to_numpy(dtype=bool), cands=problem.cands)
         fig.savefig(out / f"trial_{t:02d}.png", dpi=120)
         plt.close(fig)
     fig = plot_summary(trials, confs, scenario.sensor.threshold_ppm_m, sources)
     fig.savefig(out / "summary.png", dpi=130)
     plt.close(fig)
-    wall = trials["wall_time_s"].astype(float)
-    _out(_limit_line(sources))
+
+
+def _print_run_stats(frames) -> None:
+    """The lines under Table I: the detection limit and the wall time per trial."""
+    wall = frames.trials["wall_time_s"].astype(float)
+    _out(_limit_line(frames.sources))
     _out(f"wall time per trial {wall.mean():.2f} s (min {wall.min():.2f}, max {wall.max():.2f})")
-    _out(f"wrote {out}/: run.json plan.json grid.yaml trials.csv timings.csv configurations.csv sources.csv "
-         f"table1.md trial_XX.png summary.png")
-    return 0 if (trials["status"] == "ok").all() else 1
 
 
 def _span(values, digits: int) -> str:
