@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import os
 import sys
 import time
@@ -589,38 +590,35 @@ def _parse_sources(text: str, height: float, rate: float, grid):
 
 @_command("simulate")
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    import dataclasses
-    import math
-
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from gasbench.candidates import build_candidates
-    from gasbench.evaluate import (
-        TrialSetup,
-        draw_trial,
-        draw_wind,
-        field_of,
-        score_execution,
-        sensor_of,
-        sweep_options,
-        trial_frames,
-        trial_rng,
-        world_of,
-    )
-    from gasbench.pipeline import check_build_memory
+    from gasbench.evaluate import field_of
     from gasbench.plan import Plan
-    from gasbench.plots import plot_execution
-    from gasbench.sim.execute import execute
 
     scenario = _scenario_from_args(args)
     plan = Plan.load(args.plan)
     grid = scenario.load_grid()
+    _check_plan_fits(args.plan, plan, scenario, grid)
+    setup, rng = _simulated_trial(args, scenario, grid)
+    field = field_of(scenario, grid, setup)
+    out = _fresh_dir(Path(args.out or f"runs/{scenario.name}-simulate-{time.strftime('%Y%m%d-%H%M%S')}"),
+                     args.force)
+    t0 = time.perf_counter()
+    ex = _execute_in_world(scenario, grid, plan, field, rng, out)
+    ex.beams_frame().to_csv(out / "readings.csv", index=False)
+    res = _score_simulation(scenario, plan, grid, setup, ex, t0, out)
+    _plot_readings(scenario, grid, plan, setup, ex, out)
+    _print_simulation(scenario, setup, ex, res)
+    _out(f"wrote {out}/: configurations.csv sources.csv readings.csv readings.png world.png")
+    return 0
+
+
+def _check_plan_fits(where: str, plan, scenario, grid) -> None:
+    """The plan (from ``--plan where``) was made on ``grid`` with the scenario's sensing
+    and motion, or a :class:`GasbenchError` naming the first setting that differs."""
     if grid.fingerprint() != plan.grid.get("fingerprint"):
-        raise GasbenchError(f"{args.plan} was made on another grid than scenario {scenario.name}'s "
+        raise GasbenchError(f"{where} was made on another grid than scenario {scenario.name}'s "
                             f"(fingerprint {plan.grid.get('fingerprint')} != {grid.fingerprint()})")
     se, mo, ps = scenario.sensing, scenario.motion, plan.sensing
     for key, mine, theirs in (("sensing.headings", se.headings, ps["n_headings"]),
@@ -631,43 +629,83 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               ("motion.move_time_s", mo.move_time_s, plan.motion["move_time_s"]),
                               ("motion.rotate_time_s", mo.rotate_time_s, plan.motion["rotate_time_s"])):
         if not math.isclose(mine, theirs, rel_tol=1e-9, abs_tol=1e-12):
-            raise GasbenchError(f"{args.plan} was planned with {key} = {theirs:g}, not {mine:g}: the robot executes "
+            raise GasbenchError(f"{where} was planned with {key} = {theirs:g}, not {mine:g}: the robot executes "
                                 "the plan's configurations; plan again with that setting to simulate it")
+
+
+def _simulated_trial(args: argparse.Namespace, scenario, grid):
+    """(setup, rng): trial ``--seed`` (its leaks, or those of ``--sources`` in the wind of
+    that trial) and the trial's generator, which goes on to draw the readings' noise."""
+    import dataclasses
+
+    import numpy as np
+
+    from gasbench.evaluate import TrialSetup, draw_trial, draw_wind, trial_rng
+
     rng = trial_rng(scenario, args.seed)
-    if args.sources is not None:
-        rate = float(np.mean(scenario.gas.sources.rate_g_s))
-        given = tuple(_parse_sources(args.sources, scenario.gas.sources.height_m, rate, grid))
-        try:  # the wind of trial --seed, drawn after its leaks, so that both runs share it
-            setup = dataclasses.replace(draw_trial(scenario, grid, args.seed, rng), sources=given)
-        except GasbenchError:  # the scenario cannot place random leaks here: no such trial
-            rng = trial_rng(scenario, args.seed)
-            setup = TrialSetup(args.seed, given, *draw_wind(scenario, rng))
-    else:
-        setup = draw_trial(scenario, grid, args.seed, rng)
-    field = field_of(scenario, grid, setup)
-    out = _fresh_dir(Path(args.out or f"runs/{scenario.name}-simulate-{time.strftime('%Y%m%d-%H%M%S')}"),
-                     args.force)
-    t0 = time.perf_counter()
+    if args.sources is None:
+        return draw_trial(scenario, grid, args.seed, rng), rng
+    rate = float(np.mean(scenario.gas.sources.rate_g_s))
+    given = tuple(_parse_sources(args.sources, scenario.gas.sources.height_m, rate, grid))
+    try:  # the wind of trial --seed, drawn after its leaks, so that both runs share it
+        setup = dataclasses.replace(draw_trial(scenario, grid, args.seed, rng), sources=given)
+    except GasbenchError:  # the scenario cannot place random leaks here: no such trial
+        rng = trial_rng(scenario, args.seed)
+        setup = TrialSetup(args.seed, given, *draw_wind(scenario, rng))
+    return setup, rng
+
+
+def _execute_in_world(scenario, grid, plan, field, rng, out: Path):
+    """Execute ``plan`` once in the simulated world, in the gas ``field``; writes
+    world.png (the robot at the plan's start) and returns the execution."""
+    from gasbench.evaluate import sensor_of, sweep_options, world_of
+    from gasbench.sim.execute import execute
+
     with world_of(scenario, grid) as world:
         ex = execute(plan, world, field, sensor_of(scenario), rng, **sweep_options(scenario))
         world.robot.set_pose(plan.start["x"], plan.start["y"], plan.start["yaw"])  # for the picture
         world.snapshot(out / "world.png", width=1024, height=None, view="oblique")
-    ex.beams_frame().to_csv(out / "readings.csv", index=False)
-    # scored as gasbench run scores a trial: which configurations cover a leak follows
-    # from the visible sets of the candidates (the plan's sensing, checked above)
+    return ex
+
+
+def _score_simulation(scenario, plan, grid, setup, ex, started: float, out: Path):
+    """Score the execution ``ex`` as ``gasbench run`` scores a trial (``started``: its
+    :func:`time.perf_counter` start [s]); writes configurations.csv and sources.csv and
+    returns the scored trial."""
+    from gasbench.candidates import build_candidates
+    from gasbench.evaluate import score_execution, trial_frames
+    from gasbench.pipeline import check_build_memory
+
+    # which configurations cover a leak follows from the visible sets of the candidates
+    # (the plan's sensing, checked by _check_plan_fits)
     check_build_memory(scenario, grid)
     cands = build_candidates(grid, scenario.geometry(grid.cell_size))
-    res = score_execution(scenario, plan, cands, grid, setup, ex, started=t0)
+    res = score_execution(scenario, plan, cands, grid, setup, ex, started=started)
     frames = trial_frames([setup.seed], {setup.seed: res.row}, {setup.seed: res.configurations},
                           {setup.seed: res.sources})
     frames.configurations.to_csv(out / "configurations.csv", index=False)
     frames.sources.to_csv(out / "sources.csv", index=False)
+    return res
+
+
+def _plot_readings(scenario, grid, plan, setup, ex, out: Path) -> None:
+    """Draw readings.png: the execution's readings, the leaks and the wind."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from gasbench.plots import plot_execution
+
     src = np.array([[s.x, s.y] for s in setup.sources])
     fig = plot_execution(grid, ex, sources=src, title=f"{scenario.name}: {len(plan.steps)} sweeps, "
                          f"wind {setup.wind.speed:.2f} m/s towards {math.degrees(setup.wind.direction):.0f}°, "
                          f"class {setup.stability}", threshold=scenario.sensor.threshold_ppm_m)
     fig.savefig(out / "readings.png", dpi=130)
     plt.close(fig)
+
+
+def _print_simulation(scenario, setup, ex, res) -> None:
+    """One line per configuration (position [m], yaw [°], arrival [s], largest reading
+    [ppm·m], whether it is positive), then the leaks, the wind and the score."""
     thr = scenario.sensor.threshold_ppm_m
     _out(f"{'step':>4} {'x [m]':>7} {'y [m]':>7} {'yaw [°]':>7} {'arrival [s]':>11} {'max [ppm·m]':>12}  positive")
     for _, r in ex.configurations.iterrows():
@@ -679,8 +717,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _out(f"mission time {ex.mission_time_s:.1f} s; {int(ex.beams['step'].size)} beams; detected "
          f"{res.row['detected']} of {res.row['sources']} source(s), {res.row['false_positives']} false positive(s), "
          f"{res.row['false_negatives']} false negative(s)")
-    _out(f"wrote {out}/: configurations.csv sources.csv readings.csv readings.png world.png")
-    return 0
 
 
 @_command("bench")
