@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
-SHARED_MAPS = Path(__file__).resolve().parents[2] / "shared" / "maps"
+#: The real maps: ``../shared/maps`` beside the checkout, or the folder $GASBENCH_SHARED_MAPS
+#: names (a clone elsewhere); their tests are skipped, saying where they looked, without them.
+SHARED_MAPS = Path(os.environ.get("GASBENCH_SHARED_MAPS") or Path(__file__).resolve().parents[2] / "shared" / "maps")
 
 
 @pytest.fixture(scope="session")
