@@ -226,8 +226,12 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             raise GasbenchError(f"--save-visibility {target} is a folder; give a .npz file name")
         writable_folder(target.parent, "--save-visibility's folder")
     t0 = time.perf_counter()
-    grid = scenario.load_grid(whole=True)  # unreachable cells are reported below, not refused
+    whole = scenario.load_grid(whole=True)  # unreachable cells are reported below, not refused
     t_grid = time.perf_counter() - t0
+    regions = _regions_line(scenario, whole)
+    # the counts, the candidates and the saved files are those of the grid planning uses:
+    # with map.unreachable: exclude, the unreachable cells are unknown there
+    grid = scenario.planning_grid(whole)
     scenario.start_cell(grid)  # a start in a wall is refused here too, not only when planning
     check_build_memory(scenario, grid)
     cands = build_candidates(grid, scenario.geometry(grid.cell_size))
@@ -235,7 +239,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     _out(f"scenario      {scenario.name}")
     _out(f"grid          {rows} rows x {cols} cols of {grid.cell_size:g} m, origin {grid.origin}")
     _out(f"cells         {grid.n_free} free, {grid.n_occupied} occupied, {grid.n_unknown} unknown")
-    _out(f"free regions  {_regions_line(scenario, grid)}")
+    _out(f"free regions  {regions}")
     g = cands.geometry
     _out(f"sensing       |Θ|={g.n_headings}, r={scenario.sensing.radius_m:g} m ({g.radius_cells:g} cells), "
          f"φ={scenario.sensing.fov_deg:g}°")

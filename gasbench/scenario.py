@@ -301,6 +301,15 @@ class Scenario:
         keep = labels[start] if start is not None else int(np.argmax(sizes)) + 1
         return grid.free & (labels != keep), n, what
 
+    def planning_grid(self, grid):  # -> OccupancyGrid
+        """``grid`` (the whole map, ``load_grid(whole=True)``) as planning sees it: with
+        ``map.unreachable: exclude`` its unreachable free cells marked unknown (no warning),
+        else as it is (planning refuses unreachable cells, see :meth:`load_grid`)."""
+        if self.map.unreachable != "exclude":
+            return grid
+        cut, n, _ = self.unreachable_cells(grid)
+        return grid if n <= 1 else grid.with_layers(unknown=grid.unknown | cut)
+
     def _reachable_part(self, grid, where: str):
         """Check that every free cell is reachable; drop the rest if the scenario says so."""
         import warnings
@@ -322,7 +331,7 @@ class Scenario:
             f"(not reachable from {what}), e.g. (row {r}, col {c})",
             stacklevel=2,
         )
-        return grid.with_layers(unknown=grid.unknown | cut)
+        return self.planning_grid(grid)
 
     def load_pipes(self) -> list[list[tuple[float, float]]]:
         """Pipe runs as world polylines [m] (empty if the scenario has none)."""

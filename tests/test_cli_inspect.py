@@ -31,6 +31,19 @@ def test_inspect_reports_unreachable_cells_that_planning_refuses(capsys):
     assert "25 free cell(s) in 3 region(s) cannot be reached from the start" in capsys.readouterr().err
 
 
+def test_inspect_with_excluded_cells_counts_the_grid_planning_uses(tmp_path, capsys):
+    # map.unreachable: exclude leaves the 25 cut-off cells out of the plan (227 - 25 = 202
+    # free); inspect's counts, candidates and saved grid are those planning sees
+    args = ["indoor", "--cell", "1.0", "--exclude-unreachable"]
+    assert main(["inspect", *args, "--save-grid", str(tmp_path / "g")]) == 0
+    out = capsys.readouterr().out
+    assert "cells         202 free" in out and "candidates    808\n" in out
+    assert load_ros_map(tmp_path / "g" / "grid.yaml").n_free == 202
+    assert main(["plan", *args]) == 0
+    out = capsys.readouterr().out
+    assert "free cells      202" in out and "candidates      808 " in out
+
+
 def test_inspect_saves_grid_and_visibility(tmp_path, capsys):
     npz = tmp_path / "v.npz"
     assert main(["inspect", "random-10", "--save-grid", str(tmp_path / "g"), "--save-visibility", str(npz)]) == 0
