@@ -202,7 +202,10 @@ class Plan:
         """The plan in ``path``: a ``plan.json``, or a folder holding one (what ``gasbench
         plan --out`` and ``gasbench run`` write)."""
         path = Path(path)
-        if path.is_dir() and (path / "plan.json").is_file():
+        if path.is_dir():
+            if not (path / "plan.json").is_file():
+                raise GasbenchError(f"{path}: the plan file is a folder, and it holds no plan.json; give a "
+                                    "plan.json, or the folder `gasbench plan --out` or `gasbench run` wrote")
             path = path / "plan.json"
         text = read_text(path, "plan file")
         try:

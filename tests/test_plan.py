@@ -295,7 +295,9 @@ def test_a_plan_loads_from_the_folder_that_holds_it(rooms, tmp_path):
     rooms.plan.save(tmp_path / "run" / "plan.json")
     assert Plan.load(tmp_path / "run") == rooms.plan  # a run or plan folder, as simulate --plan takes it
     (tmp_path / "empty").mkdir()
-    with pytest.raises(GasbenchError, match=r"empty: the plan file is a folder, not a file"):
+    # a folder is allowed, so the error says what it lacks
+    with pytest.raises(GasbenchError, match=r"empty: the plan file is a folder, and it holds no plan\.json; "
+                       r"give a plan\.json, or the folder"):
         Plan.load(tmp_path / "empty")
 
 
