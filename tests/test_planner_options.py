@@ -77,15 +77,15 @@ def test_a_plug_in_takes_its_keyword_parameters_or_anything_with_kwargs(tmp_path
     ("conv-spp", {"max_iterations": 0}, "conv-spp option max_iterations=0; allowed: an integer >= 1"),
     ("conv-spp", {"tau": float("nan")}, "conv-spp option tau=nan; allowed: a number in (0, 1)"),
     ("conv-spp", {"backend": "higs"}, "conv-spp: unknown LP backend 'higs'"),
-    ("exact", {"time_limit": -1.0}, "time_limit must be a finite number of seconds > 0"),
-    ("exact", {"mip_gap": float("nan")}, "mip_gap must be a number in [0, 1)"),
-    ("exact", {"time_limit": None}, "time_limit must be a finite number of seconds > 0, got None"),  # was a
+    ("exact", {"time_limit": -1.0}, "exact: time_limit must be a finite number of seconds > 0"),
+    ("exact", {"mip_gap": float("nan")}, "exact: mip_gap must be a number in [0, 1)"),
+    ("exact", {"time_limit": None}, "exact: time_limit must be a finite number of seconds > 0, got None"),  # was a
     # TypeError in the solver, after the problem was built
-    ("exact", {"threads": 0}, "threads must be 1, got 0"),       # HiGHS: silently its default
-    ("exact", {"threads": 2}, "threads must be 1, got 2"),       # HiGHS: "Not Set", the MIP never ran
-    ("exact", {"threads": 2.5}, "threads must be 1, got 2.5"),
-    ("exact", {"warm_start": [1.5]}, "warm_start must be a list of candidate indices"),  # was truncated to 1
-    ("exact", {"warm_start": [-1]}, "warm_start holds -1, which is no candidate index (>= 0)"),
+    ("exact", {"threads": 0}, "exact: threads must be 1, got 0"),       # HiGHS: silently its default
+    ("exact", {"threads": 2}, "exact: threads must be 1, got 2"),       # HiGHS: "Not Set", the MIP never ran
+    ("exact", {"threads": 2.5}, "exact: threads must be 1, got 2.5"),
+    ("exact", {"warm_start": [1.5]}, "exact: warm_start must be a list of candidate indices"),  # was truncated to 1
+    ("exact", {"warm_start": [-1]}, "exact: warm_start holds -1, which is no candidate index (>= 0)"),
     ("random", {"seed": -1}, "random: seed must be a whole number >= 0"),
     ("lawnmower", {"stop_spacing_m": float("nan")}, "lawnmower: stop_spacing_m: the spacing must be finite"),
     ("next-best-smell", {"weights": {"travel": -1}}, "next-best-smell: weights must be finite, >= 0"),

@@ -496,8 +496,11 @@ def check_options(planner: str | CoverPlanner, options: dict[str, Any]) -> None:
     if bad:
         raise GasbenchError(f"{key.value}: unknown option(s) {bad}; allowed: {allowed}")
     if key == CoverPlanner.EXACT:
-        check_solver_options(**{k: v for k, v in options.items() if k != "warm_start"})
-        check_warm_start(options.get("warm_start"))
+        try:  # the solver's own errors, which do not say which planner they are of
+            check_solver_options(**{k: v for k, v in options.items() if k != "warm_start"})
+            check_warm_start(options.get("warm_start"))
+        except GasbenchError as exc:
+            raise GasbenchError(f"{key.value}: {exc}") from None
 
 
 def _conv_spp_entry(V: sp.spmatrix, cost: np.ndarray, **kw: Any) -> Cover:
