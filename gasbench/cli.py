@@ -598,12 +598,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     from gasbench.evaluate import field_of
+    from gasbench.pipeline import check_build_memory
     from gasbench.plan import Plan
 
     scenario = _scenario_from_args(args)
     plan = Plan.load(args.plan)
     grid = scenario.load_grid()
     _check_plan_fits(args.plan, plan, scenario, grid)
+    check_build_memory(scenario, grid)  # scoring builds the candidates: refuse before the execution
     setup, rng = _simulated_trial(args, scenario, grid)
     field = field_of(scenario, grid, setup)
     out = _fresh_dir(Path(args.out or f"runs/{scenario.name}-simulate-{time.strftime('%Y%m%d-%H%M%S')}"),
@@ -678,11 +680,9 @@ def _score_simulation(scenario, plan, grid, setup, ex, started: float, out: Path
     returns the scored trial."""
     from gasbench.candidates import build_candidates
     from gasbench.evaluate import score_execution, trial_frames
-    from gasbench.pipeline import check_build_memory
 
     # which configurations cover a leak follows from the visible sets of the candidates
-    # (the plan's sensing, checked by _check_plan_fits)
-    check_build_memory(scenario, grid)
+    # (the plan's sensing, checked by _check_plan_fits; their memory, before the execution)
     cands = build_candidates(grid, scenario.geometry(grid.cell_size))
     res = score_execution(scenario, plan, cands, grid, setup, ex, started=started)
     frames = trial_frames([setup.seed], {setup.seed: res.row}, {setup.seed: res.configurations},

@@ -439,6 +439,29 @@ def test_simulate_with_given_sources_needs_no_random_placement(tmp_path, capsys)
         capsys.readouterr().err
 
 
+def test_simulate_checks_the_scoring_memory_before_it_executes(tmp_path, capsys, monkeypatch):
+    # scoring builds the candidates; a build the memory guard refuses is refused before the
+    # (maybe long) execution, not after it with readings.csv half a result
+    import gasbench.pipeline
+    import gasbench.sim.execute
+
+    sc = tmp_path / "open.yaml"
+    sc.write_text("map:\n  cell_size_m: 1.0\n  ascii: |\n    ######\n    #....#\n    ######\n"
+                  "sensing: {radius_m: 3}\nmotion: {start: [1.5, 1.5, 0]}\n")
+    assert main(["plan", str(sc), "--out", str(tmp_path / "p")]) == 0
+
+    def refuse(*args, **kwargs):
+        raise GasbenchError("building the visibility needs too much memory")
+
+    monkeypatch.setattr(gasbench.pipeline, "check_build_memory", refuse)
+    monkeypatch.setattr(gasbench.sim.execute, "execute", lambda *a, **k: pytest.fail("executed the plan"))
+    capsys.readouterr()
+    assert main(["simulate", str(sc), "--plan", str(tmp_path / "p"), "--sources", "2.5,1.5",
+                 "--out", str(tmp_path / "s")]) == 2
+    assert "needs too much memory" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
+
+
 def test_simulate_takes_rates_refuses_empty_sources_and_other_sensing(tmp_path, capsys):
     sc = tmp_path / "open.yaml"
     sc.write_text("map:\n  cell_size_m: 1.0\n  ascii: |\n    ######\n    #....#\n    ######\n"
