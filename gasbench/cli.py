@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from gasbench import package_versions
-from gasbench.errors import GasbenchError, writable_folder
+from gasbench.errors import GasbenchError, file_not_found, float_text_hint, writable_folder
 
 __all__ = ["main"]
 
@@ -120,11 +120,16 @@ def parse_planner_options(items: Sequence[str], planners: Sequence[str]) -> dict
             if key in out[p]:
                 raise GasbenchError(f"{_OPTION_FLAG}: option {key!r} of planner '{p}' is given twice; give it once")
             out[p][key] = value
-    return {p: check_options(p, opts) for p, opts in out.items() if opts}
-
-
-def _options_text(options: dict[str, object]) -> str:
-    return ", ".join(f"{k}={v!r}" for k, v in options.items())
+    checked = {}
+    for p, opts in out.items():
+        if not opts:
+            continue
+        try:
+            checked[p] = check_options(p, opts)
+        except GasbenchError as exc:  # a number YAML read as text (1e-3) gets the hint
+            hint = next((h for h in map(float_text_hint, opts.values()) if h), "")
+            raise GasbenchError(f"{exc}{hint}") from None
+    return checked
 
 
 def _scenario_from_args(args: argparse.Namespace):
@@ -141,7 +146,7 @@ def _scenario_from_args(args: argparse.Namespace):
     if args.map is not None:
         mp = Path(args.map).resolve()
         if not mp.exists():
-            raise GasbenchError(f"--map: file not found: {args.map}")
+            raise file_not_found(mp, "--map")
         overrides["map.ros"] = str(mp)  # the scenario's own map keeps its pipes (apply_overrides)
         own = base.map.ros is not None and base.resolve(base.map.ros).resolve() == mp
         # another map leaves the scenario's pipes behind (apply_overrides), unless --set names some
@@ -314,7 +319,9 @@ def _print_plan_summary(res) -> None:
     _out(f"selected        {cov.n_selected} configuration{'' if cov.n_selected == 1 else 's'}  "
          f"[{cov.planner}, {cov.status}]")
     if p.planner_options:
-        _out(f"planner options {_options_text(p.planner_options)}")
+        from gasbench.planners.zoo import options_text
+
+        _out(f"planner options {options_text(p.planner_options)}")
     _out(f"objective       {cov.objective:.1f} s of sensing")
     _out(f"tour            {tour.cost:.1f} s travel  [{tour.method}{', optimal' if tour.optimal else ''}]")
     _out(f"mission time    {p.mission_time_s:.1f} s ({p.mission_time_s / 60:.1f} min)")

@@ -63,6 +63,20 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def float_text_hint(value: object) -> str:
+    """A hint for a number that YAML read as text (YAML 1.1 reads ``1e-3`` so, wanting a
+    dot: ``1.0e-3``), to append to the error that refuses ``value``; "" for anything else."""
+    if not isinstance(value, str):
+        return ""
+    try:
+        number = float(value)
+    except ValueError:
+        return ""
+    if not math.isfinite(number):
+        return ""
+    return f" (YAML reads {value} as text; write it with a dot, e.g. 1.0e-3 or 0.001)"
+
+
 def file_not_found(path: str | os.PathLike, key: str, where: str | os.PathLike = "",
                    value: object = None) -> GasbenchError:
     """The error for a missing file, in the one form every module uses:

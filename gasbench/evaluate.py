@@ -49,6 +49,7 @@ from gasbench.sensor import TDLAS
 
 if TYPE_CHECKING:
     from gasbench.candidates import Candidates
+    from gasbench.sim.execute import Execution
     from gasbench.sim.world import World
 
 __all__ = ["TrialSetup", "TrialResult", "trial_rng", "placement_cells", "idle_pipes", "draw_sources", "draw_trial",
@@ -365,7 +366,7 @@ def run_trial(scenario: Scenario, plan: Plan, cands: Candidates, world: World, s
 
 
 def score_execution(scenario: Scenario, plan: Plan, cands: Candidates, grid: OccupancyGrid, setup: TrialSetup,
-                    execution, planner: str = "", started: float | None = None) -> TrialResult:
+                    execution: Execution, planner: str = "", started: float | None = None) -> TrialResult:
     """Score one execution of ``plan`` in the trial ``setup``: the trial row
     (TRIAL_COLUMNS but ``trial``), its configurations (CONFIG_COLUMNS but ``trial``) and
     its sources (SOURCE_COLUMNS but ``trial``), as :func:`run_trial` and

@@ -444,7 +444,9 @@ def _save(files: list[Path], path: Path, write: Callable[..., Any], *args: Any, 
 def _options_text(options: dict[str, dict[str, Any]], swept: Sequence[str]) -> str:
     """``planner options: conv-spp max_iterations=20; swept: planner_options.conv-spp.patience``
     (the fixed options, then the option axes, which the summary has a column for), or ""."""
-    parts = [f"{p} " + ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(o.items())) for p, o in options.items()]
+    from gasbench.planners.zoo import options_text
+
+    parts = [f"{p} {options_text(o)}" for p, o in options.items()]
     axes = [k for k in swept if option_axis(k)]
     if axes:
         parts.append("swept: " + ", ".join(axes))

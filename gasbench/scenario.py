@@ -40,11 +40,16 @@ import re
 import types
 import typing
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from gasbench.errors import GasbenchError, did_you_mean, file_not_found, is_finite_number, read_text, read_yaml
+
+if TYPE_CHECKING:  # annotations only: the grid module (numpy, scipy) loads when a grid is made
+    import numpy as np
+
+    from gasbench.grid import OccupancyGrid
 
 __all__ = [
     "SCENARIO_DIR",
@@ -236,7 +241,7 @@ class Scenario:
             p = (Path(self.path).parent if self.path else Path.cwd()) / p
         return p
 
-    def load_grid(self, whole: bool = False):  # -> OccupancyGrid (lazy import keeps this module light)
+    def load_grid(self, whole: bool = False) -> OccupancyGrid:
         """The planning grid this scenario describes.
 
         Free cells the robot cannot reach from the start (or, without a start, from the
@@ -286,7 +291,7 @@ class Scenario:
             raise GasbenchError(f"{where} is in cell (row {int(r)}, col {int(c)}), which is {what}{near}")
         return int(r), int(c)
 
-    def unreachable_cells(self, grid):  # -> (bool array of grid.shape, int, str)
+    def unreachable_cells(self, grid: OccupancyGrid) -> tuple[np.ndarray, int, str]:
         """The free cells of ``grid`` outside the robot's 4-connected free region: the
         start's, or without a start the largest.  Returns the mask, the number of free
         regions and what the robot starts from ("the start" or "the largest free region")."""
@@ -301,7 +306,7 @@ class Scenario:
         keep = labels[start] if start is not None else int(np.argmax(sizes)) + 1
         return grid.free & (labels != keep), n, what
 
-    def planning_grid(self, grid):  # -> OccupancyGrid
+    def planning_grid(self, grid: OccupancyGrid) -> OccupancyGrid:
         """``grid`` (the whole map, ``load_grid(whole=True)``) as planning sees it: with
         ``map.unreachable: exclude`` its unreachable free cells marked unknown (no warning),
         else as it is (planning refuses unreachable cells, see :meth:`load_grid`)."""

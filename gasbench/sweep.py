@@ -103,6 +103,7 @@ from gasbench.errors import (
     check_time_limit,
     did_you_mean,
     file_not_found,
+    float_text_hint,
     is_finite_number,
     load_yaml,
     read_yaml,
@@ -363,22 +364,9 @@ def _option_values(where: str, key: str, values: tuple[Any, ...], fixed: Mapping
         try:
             check_options(planner, {**own, option: value})
         except GasbenchError as exc:
-            raise GasbenchError(f"{where}: '{key}' = {v!r}: {exc}{_float_text_hint(value)}") from None
+            raise GasbenchError(f"{where}: '{key}' = {v!r}: {exc}{float_text_hint(value)}") from None
         out.append(value)
     return tuple(out)
-
-
-def _float_text_hint(value: Any) -> str:
-    """A hint for a number YAML read as text (YAML 1.1 reads ``1e-3`` so), else ""."""
-    if not isinstance(value, str):
-        return ""
-    try:
-        number = float(value)
-    except ValueError:
-        return ""
-    if not math.isfinite(number):
-        return ""
-    return f" (YAML reads {value} as text; write it with a dot, e.g. 1.0e-3 or 0.001)"
 
 
 def _check_option_axes(where: str, raw_grid: Any, grid: tuple[dict[str, tuple[Any, ...]], ...],
@@ -550,9 +538,9 @@ def task_id(kind: str, scenario_dict: dict[str, Any], params: dict[str, Any], pl
     the id it had before options existed."""
     content = {"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict, kind), "params": params,
                "planner": planner, "tour": tour, "time_limit_s": time_limit_s, "seed": seed, "trials": trials}
-    if planner_options:
-        content["planner_options"] = dict(planner_options)
-    blob = json.dumps(content, sort_keys=True, separators=(",", ":"), default=repr)
+    if planner_options:  # as JSON values: np.int64(3) is the same task as 3, a date no task at all
+        content["planner_options"] = _json_value("planner_options", dict(planner_options))
+    blob = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

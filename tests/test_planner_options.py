@@ -138,7 +138,7 @@ def test_plan_cli_records_the_options_and_plan_json_round_trips(tmp_path, capsys
     out = tmp_path / "p"
     assert main(["plan", "random-8", "--planner-option", "max_iterations=1", "--planner-option",
                  "ilp_node_limit=null", "--planner-option", "backend=highs-full", "--out", str(out)]) == 0
-    assert "planner options max_iterations=1, ilp_node_limit=None, backend='highs-full'" in capsys.readouterr().out
+    assert 'planner options backend="highs-full", ilp_node_limit=null, max_iterations=1' in capsys.readouterr().out
     data = json.loads((out / "plan.json").read_text())
     assert data["planner_options"] == {"max_iterations": 1, "ilp_node_limit": None, "backend": "highs-full"}
     plan = Plan.load(out / "plan.json")
@@ -245,6 +245,26 @@ def test_sweep_tasks_carry_the_options_and_their_ids_change_with_them():
                        "params": t.params, "planner": t.planner, "tour": t.tour, "time_limit_s": t.time_limit_s,
                        "seed": t.seed, "trials": t.trials}, sort_keys=True, separators=(",", ":"))
     assert t.id == hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def test_a_task_id_hashes_the_options_as_json_values():
+    """An option given as a numpy number (a spec built in Python) is the same task as the
+    plain number, and a value that is not JSON is refused, not hashed by its repr."""
+    import datetime
+
+    from gasbench.sweep import task_id
+
+    t = expand(_spec(planner_options={"conv-spp": {"max_iterations": 3}}))[0]
+    args = (t.kind, t.scenario_dict, t.params, t.planner, t.tour, t.time_limit_s, t.seed, t.trials)
+    assert task_id(*args, {"max_iterations": np.int64(3)}) == task_id(*args, {"max_iterations": 3})
+    with pytest.raises(GasbenchError, match=r"planner_options.when = datetime.date\(2020, 1, 1\) is not allowed"):
+        task_id(*args, {"when": datetime.date(2020, 1, 1)})
+
+
+def test_a_number_yaml_reads_as_text_gets_the_hint_on_the_command_line():
+    with pytest.raises(GasbenchError, match=r"tau='1e-3'.*\(YAML reads 1e-3 as text; write it with a dot"):
+        parse_planner_options(["tau=1e-3"], ["conv-spp"])
+    assert parse_planner_options(["tau=1.0e-3"], ["conv-spp"]) == {"conv-spp": {"tau": 0.001}}
 
 
 def test_sweep_workers_plan_with_the_tasks_options(monkeypatch):

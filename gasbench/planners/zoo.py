@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from gasbench.pipeline import Problem
 
 __all__ = ["ONLINE_PLANNERS", "PLANNERS", "check_cover", "check_option_names", "check_options", "planner",
-           "planner_names", "planner_options", "register_planner", "select"]
+           "options_text", "planner_names", "planner_options", "register_planner", "select"]
 
 
 def _cover_planner(name: str) -> Callable[..., Cover]:
@@ -278,6 +278,14 @@ def check_options(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
 
         check_cover_options(name, opts)
     return opts
+
+
+def options_text(options: Mapping[str, Any]) -> str:
+    """A planner's options as one line, ``KEY=VALUE, ...`` with the keys sorted and the
+    values as JSON (``plan.json``'s form: ``"highs-full"``, ``null``, ``Infinity``)."""
+    import json
+
+    return ", ".join(f"{k}={json.dumps(v, sort_keys=True)}" for k, v in sorted(options.items()))
 
 
 def select(problem: Problem, name: str, **opts: Any) -> Cover:
