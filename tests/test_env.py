@@ -288,7 +288,7 @@ def test_step_takes_only_integer_scalars(rooms):
 def test_reset_options_must_be_a_dict_with_an_integer_start(rooms):
     env = make(rooms).unwrapped
     n = env.problem.graph.n_nodes
-    for bad in (True, np.bool_(False), 1.0, "2"):
+    for bad in (True, np.bool_(False), 1.0, "2", n, -1):  # n: one past the last node
         with pytest.raises(GasbenchError, match=rf"reset option start .*not a bool.* in 0\.\.{n - 1}, got"):
             env.reset(options={"start": bad})
     for bad in ([1], "start", 3):
@@ -351,4 +351,41 @@ def test_policy_helpers_before_reset_say_so(rooms):
             getattr(env, name)
     env.reset(seed=0)
     assert env.action_masks().dtype == np.int8 and env.visited == [] and env.coverage == 0.0
+    env.close()
+
+
+def test_detections_of_earlier_sweeps_stay_detected(rooms):
+    """Two leaks: a later positive sweep that sees neither (a false positive) or only the
+    other one leaves the earlier detections counted, as run_trial counts them."""
+    scenario = apply_overrides(rooms[0], {"gas.sources.count": 2, "gas.sources.min_spacing_m": 3.0})
+    problem = load_problem(scenario)
+    plan = plan_scenario(scenario, problem=problem).plan
+    env = make((scenario, problem), sim=True)
+    with world_of(scenario, problem.grid) as world:
+        for seed in (0, 2):  # seed 0: both found, then a false positive; 2: a false positive, then a leak a sweep
+            _, info = env.reset(seed=seed)
+            counts = []
+            for c in plan.candidates:
+                _, _, _, _, info = env.step(int(c))
+                counts.append(info["detections"])
+            row = run_trial(scenario, plan, problem.cands, world, seed).row
+            assert counts == sorted(counts) and counts[-1] == row["detected"] == 2
+            assert info["false_positives"] == row["false_positives"] == 1
+            assert info["detection_rate"] == 1.0
+    env.close()
+
+
+def test_unknown_cells_are_2_in_the_occupancy_layer():
+    from gasbench.scenario import scenario_from_dict
+
+    ascii_map = "#######\n#..?..#\n#.....#\n#######\n"
+    scenario = scenario_from_dict({"name": "fog", "map": {"ascii": ascii_map, "cell_size_m": 1.0},
+                                   "sensing": {"headings": 4, "radius_m": 3.0, "fov_deg": 90.0},
+                                   "motion": {"start": [1.5, 1.5, 0.0]}}, where="test")
+    env = InspectionEnv(scenario=scenario)
+    obs, _ = env.reset(seed=0)
+    occ = obs["occupancy"]
+    assert occ[2, 3] == 2 and (occ == 2).sum() == 1  # row 0 is the southern row: '?' is in row 2
+    assert (occ == 1).sum() == 7 + 7 + 2 + 2 and (occ == 0).sum() == 9
+    assert env.observation_space["occupancy"].contains(occ)
     env.close()

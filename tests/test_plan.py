@@ -532,3 +532,57 @@ def test_simulate_writes_runs_configuration_and_source_tables_and_prints_the_win
     assert int(m[2]) == round(np.degrees(wind.direction)) and m[3] == stability
     trials = pd.read_csv(tmp_path / "r" / "trials.csv")
     assert float(m[1]) == pytest.approx(trials["wind_speed_m_s"][0], abs=0.005) and m[3] == trials["stability"][0]
+
+
+# -- boundaries and fields the checks above leave out ----------------------------------
+
+def _plan_dict(rooms):
+    return json.loads(json.dumps(rooms.plan.to_dict()))
+
+
+def test_a_full_circle_sensor_loads_and_a_wider_one_is_refused(rooms):
+    import math
+
+    data = _plan_dict(rooms)
+    for part in (data["sensing"], *data["steps"]):
+        part["fov_rad"] = 2 * math.pi  # a 360° sweep: the widest a sensor sees
+    assert Plan.from_dict(data).steps[0].fov_rad == 2 * math.pi
+    data["sensing"]["fov_rad"] = 2 * math.pi + 1e-3
+    with pytest.raises(GasbenchError, match=r"sensing\.fov_rad = 6\.284\d* is not allowed; expected a finite "
+                                            r"number in \(0, 6\.28319\] rad"):
+        Plan.from_dict(data)
+
+
+@pytest.mark.parametrize("value", [-0.5, True])
+def test_a_stage_timing_is_a_number_of_seconds_not_below_0(rooms, value):
+    data = _plan_dict(rooms)
+    data["timings"]["cover"] = value
+    with pytest.raises(GasbenchError) as info:
+        Plan.from_dict(data, where="p.json")
+    assert str(info.value) == (f"p.json: not a valid gasbench plan: timings.cover = {json.dumps(value)} is not "
+                               "allowed; expected a finite number >= 0 s")
+
+
+def test_a_bound_that_is_not_finite_is_written_as_null(rooms, tmp_path):
+    import dataclasses
+    import math
+
+    from gasbench.plan import build_plan
+
+    problem, cover, tour, plan = rooms.problem, rooms.cover, rooms.tour, rooms.plan
+    nodes = np.concatenate([[problem.start], cover.selected]).astype(np.int64)
+    rebuilt = build_plan(
+        scenario=plan.scenario, grid=problem.grid, cands=problem.cands, graph=problem.graph,
+        cover=dataclasses.replace(cover, lower_bound=-math.inf), tour=dataclasses.replace(tour, lower_bound=math.nan),
+        start_node=problem.start, dist_pred=problem.graph.shortest(nodes), tour_nodes=nodes,
+        sensing_time=plan.sensing["sensing_time_s"], radius_m=plan.sensing["radius_m"])
+    assert rebuilt.bounds["cover_lower_bound_s"] is None and rebuilt.bounds["tour_lower_bound_s"] is None
+    json.dumps(rebuilt.to_dict(), allow_nan=False)  # strict JSON: no Infinity or NaN in the file
+    assert Plan.load(rebuilt.save(tmp_path / "plan.json")).steps == plan.steps
+
+
+def test_the_blind_zone_is_written_in_metres_on_any_cell_size():
+    scenario = rooms_scenario(**{"map.cell_size_m": 0.5, "sensing.radius_m": 3.0, "sensing.min_range_m": 1.0})
+    plan = plan_scenario(scenario, planner="greedy").plan
+    assert plan.sensing["min_range_m"] == pytest.approx(1.0)  # what `gasbench simulate` checks the scenario by
+    assert plan.grid["cell_size"] == 0.5

@@ -1313,3 +1313,82 @@ def test_a_report_is_of_the_latest_run_sweep_call_and_says_when_it_cannot_tell(t
     rep = write_report(tmp_path, figures=False)
     assert sorted(rep.results["map.random.n"]) == [5, 6, 6, 6]
     assert "every recorded task is reported: this ledger (from an older gasbench)" in rep.text
+
+
+# -- the summary's numbers, on hand-made results ------------------------------------------
+
+def test_plan_summary_means_over_replicates_and_counts_time_limits_and_failures():
+    from gasbench.report import summarize
+
+    rows = [{"kind": "plan", "scenario": "random", "planner": "greedy", "status": "ok", "map.random.n": 5,
+             "map.random.seed": s, "configurations": k, "time_cover_s": t} for s, k, t in ((0, 3, 0.1), (1, 5, 0.3),
+                                                                                          (2, 4, 0.2))]
+    rows += [{"kind": "plan", "scenario": "random", "planner": "exact", "status": "ok", "map.random.n": 5,
+              "map.random.seed": s, "configurations": 3, "time_cover_s": 1.0, "cover_status": st}
+             for s, st in ((0, "time_limit"), (1, "optimal"), (2, "optimal"))]
+    rows.append({"kind": "plan", "scenario": "random", "planner": "exact", "status": "error", "map.random.n": 5,
+                 "map.random.seed": 3})
+    out = summarize(pd.DataFrame(rows), ["map.random.n", "map.random.seed"]).set_index("planner")
+    assert out.index.tolist() == ["exact", "greedy"] and "map.random.seed" not in out.columns
+    assert out.loc["greedy", ["tasks", "failed", "configurations"]].tolist() == [3, 0, 4.0]
+    assert out.loc["greedy", "cover_s_mean"] == pytest.approx(0.2) and out.loc["greedy", "cover_s_max"] == 0.3
+    assert out.loc["exact", ["tasks", "failed", "time_limited"]].tolist() == [4, 1, 1]
+
+
+def test_run_summary_rates_are_per_source_and_per_finished_trial():
+    from gasbench.report import summarize
+
+    base = {"kind": "run", "scenario": "random-8", "planner": "greedy", "sensor.threshold_ppm_m": 500, "trials": 2}
+    rows = [{**base, "status": "ok", "trials_ok": 2, "sources": 4, "detected": 3, "false_positives": 1,
+             "false_negatives": 1, "run_mission_time_s": 100.0},
+            {**base, "status": "ok", "trials_ok": 2, "sources": 4, "detected": 4, "false_positives": 0,
+             "false_negatives": 0, "run_mission_time_s": 200.0},
+            {**base, "status": "error", "trials_ok": 0}]  # every trial failed: no results, out of the means
+    (out,) = summarize(pd.DataFrame(rows), ["sensor.threshold_ppm_m"]).to_dict("records")
+    assert (out["tasks"], out["failed"], out["trials_ok"], out["trials_failed"]) == (3, 1, 4, 2)
+    assert (out["sources"], out["detected"], out["detection_rate"]) == (8, 7, 7 / 8)
+    assert (out["fp_per_trial"], out["fn_per_trial"]) == (1 / 4, 1 / 4)
+    assert out["mission_time_s"] == 150.0
+
+
+def test_report_text_counts_every_status_and_lists_each_task_without_results(tmp_path):
+    from gasbench.report import write_report
+
+    tasks = expand(_spec(grid={"map.random.n": [5, 6, 7]}))
+    with Ledger(tmp_path / LEDGER_NAME) as led:
+        led.set_meta("task_ids", [t.id for t in tasks])  # the latest spec's: every row, none left out
+        led.set_meta("tasks", len(tasks))
+        for t, status in zip(tasks, ("ok", "error", "timeout"), strict=True):
+            led.record(t, {"status": status, "error": "" if status == "ok" else f"{status}: boom",
+                           "metrics": {"configurations": 4} if status == "ok" else {}, "duration_s": 1.0})
+    rep = write_report(tmp_path, figures=False)
+    lines = rep.text.splitlines()
+    assert lines[0] == "sweep t (plan): 3 of 3 task(s) recorded: 1 error, 1 ok, 1 timeout"
+    assert lines[1].startswith("wall time") and "left out" not in rep.text and "older gasbench" not in rep.text
+    assert rep.summary[["map.random.n", "tasks", "failed"]].values.tolist() == [[5, 1, 0], [6, 1, 1], [7, 1, 1]]
+    assert "failed tasks (2):" in lines
+    assert f"  {tasks[2].id} greedy [timeout] timeout: boom" in lines
+
+
+@pytest.mark.parametrize("n_tasks", [6, 7])
+def test_table1_is_written_for_run_sweeps_of_at_most_6_tasks(tmp_path, n_tasks):
+    from gasbench.report import write_report
+
+    thresholds = [500 + 100 * k for k in range(n_tasks)]
+    tasks = expand(_spec(kind="run", scenarios=["random-8"], seeds=[0], trials=1,
+                         grid={"sensor.threshold_ppm_m": thresholds}))
+    trial = {"status": "ok", "sources": 1, "detected": 1, "false_positives": 0, "false_negatives": 0}
+    with Ledger(tmp_path / LEDGER_NAME) as led:
+        led.set_meta("task_ids", [t.id for t in tasks])
+        for t in tasks:
+            led.record(t, {"status": "ok", "metrics": {"trials": 1, "trials_ok": 1, "sources": 1, "detected": 1,
+                                                       "false_positives": 0, "false_negatives": 0},
+                           "trials": [{**trial, "seed": t.seed}], "duration_s": 1.0})
+    rep = write_report(tmp_path, figures=False)
+    assert (tmp_path / "trials.csv").is_file()
+    if n_tasks == 6:
+        heads = [line for line in (tmp_path / "table1.md").read_text().splitlines() if line.startswith("## ")]
+        assert len(heads) == 6 and heads[-1] == "## random-8, greedy, threshold [ppm·m] = 1000, seeds 0..0"
+        assert rep.text.count("Detection rate: 1/1 sources (100.0%)") == 6
+    else:  # a table per task would bury the summary
+        assert not (tmp_path / "table1.md").exists() and "Detection rate" not in rep.text
