@@ -11,11 +11,20 @@ import math
 import time
 import tracemalloc
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # pandas loads when a table is made: the CLI's parser reads BENCHMARKS
+    import pandas as pd
 
 __all__ = ["BENCHMARKS", "bench_visibility"]
+
+
+def _frame(rows: list[dict[str, object]]) -> pd.DataFrame:
+    import pandas as pd
+
+    return pd.DataFrame(rows)
 
 
 def _timed(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
@@ -71,7 +80,7 @@ def bench_visibility(
                              "seconds": round(seconds, 4), "peak_mib": round(peak, 1),
                              "least_mib": round(least / 2**20, 1), "most_mib": round(most / 2**20, 1)})
                 del cands
-    return pd.DataFrame(rows)
+    return _frame(rows)
 
 
 def bench_sim(scenario: str = "indoor", trials: int = 5) -> pd.DataFrame:
@@ -107,7 +116,7 @@ def bench_sim(scenario: str = "indoor", trials: int = 5) -> pd.DataFrame:
                      "trial_total_s": round(total, 4), "beams": n,
                      "beams_per_s": round(n / max(ex.timings["sweeps"] + ex.timings["integration"], 1e-9)),
                      "us_per_beam": round(1e6 * ex.timings["sweeps"] / max(n, 1), 2)})  # sweeps' time per beam
-    return pd.DataFrame(rows)
+    return _frame(rows)
 
 
 def bench_planning(
@@ -150,7 +159,7 @@ def bench_planning(
                         row.update({"exact": ex.n_selected, "exact_bound": round(ex.lower_bound, 3),
                                     "exact_status": str(ex.status), "exact_s": round(time.perf_counter() - t2, 3)})
                     rows.append(row)
-    return pd.DataFrame(rows)
+    return _frame(rows)
 
 
 def bench_tours(scenarios: Sequence[str] = ("indoor", "outdoor"), time_limit: float = 120.0) -> pd.DataFrame:
@@ -181,7 +190,7 @@ def bench_tours(scenarios: Sequence[str] = ("indoor", "outdoor"), time_limit: fl
             "rnn_gap_pct": round(100 * (tours["rnn"].cost - best) / best, 2),
             "improved_gap_pct": round(100 * (tours["improved"].cost - best) / best, 2),
         })
-    return pd.DataFrame(rows)
+    return _frame(rows)
 
 
 def bench_sweep(planners: Sequence[str] = ("greedy", "conv-spp"), maps: Sequence[int] = (40, 12),
@@ -239,7 +248,7 @@ def bench_sweep(planners: Sequence[str] = ("greedy", "conv-spp"), maps: Sequence
             rows.append({"planner": planner, "map": f"{n}x{n}",
                          **measure("dask", lambda c=client: c.get_executor(pure=False), 2, tasks,
                                    started=time.perf_counter() - t0)})
-    return pd.DataFrame(rows)
+    return _frame(rows)
 
 
 BENCHMARKS: dict[str, Callable[..., pd.DataFrame]] = {

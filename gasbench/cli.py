@@ -332,17 +332,17 @@ def _print_plan_summary(res) -> None:
 
 @_command("plan")
 def _cmd_plan(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from gasbench.grid import save_ros_map
-    from gasbench.plots import plot_plan
-
     options = _cover_options(args)
     out = _fresh_dir(Path(args.out), args.force) if args.out else None  # before the (maybe long) planning
     res = _planning_result(args, options)
     _print_plan_summary(res)
-    if out is not None:
+    if out is not None:  # matplotlib loads only for the figure
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from gasbench.grid import save_ros_map
+        from gasbench.plots import plot_plan
+
         save_ros_map(res.problem.grid, out, "grid")
         plan = res.plan
         import dataclasses

@@ -32,13 +32,15 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from gasbench.errors import GasbenchError
 from gasbench.scenario import Scenario
+
+if TYPE_CHECKING:  # pandas loads where a table is made: the CLI starts without it
+    import pandas as pd
 
 __all__ = ["COMPARE_COLUMNS", "DEFAULT_PLANNERS", "Comparison", "compare", "comparison_markdown",
            "plot_comparison", "register_cli"]
@@ -125,6 +127,8 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
     A planner that fails becomes a row with ``status = "error"`` and the message; the
     others go on.
     """
+    import pandas as pd
+
     from gasbench.evaluate import run_trials, unplaceable_trials
     from gasbench.pipeline import check_time_limit, load_problem, plan_scenario
 
@@ -197,6 +201,8 @@ def compare(scenario: Scenario, planners: Sequence[str] = DEFAULT_PLANNERS, tria
 
 
 def _table(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    import pandas as pd
+
     table = pd.DataFrame(rows, columns=COMPARE_COLUMNS)
     # counts stay whole numbers (a failed planner's missing ones are <NA>, not float NaN)
     counts = ["configurations", "trials", "sources", "detected", "false_positives", "false_negatives"]
@@ -206,6 +212,8 @@ def _table(rows: list[dict[str, Any]]) -> pd.DataFrame:
 
 def _fmt(value: Any, spec: str) -> str:
     """``value`` formatted by ``spec``, "–" for a missing one (None, NaN or <NA>)."""
+    import pandas as pd
+
     if value is None or pd.isna(value):
         return "–"
     return format(value, spec)
@@ -213,6 +221,8 @@ def _fmt(value: Any, spec: str) -> str:
 
 def comparison_markdown(table: pd.DataFrame) -> str:
     """The comparison table as Markdown, one row per planner."""
+    import pandas as pd
+
     head = ("| planner | configurations | mission time [s] | online order [s] | planning time [s] | coverage "
             "| detection rate | false positives | false negatives |")
     lines = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]

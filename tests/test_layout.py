@@ -37,3 +37,19 @@ def test_pure_core_imports_no_pybullet(module):
             "bad = sorted(m for m in sys.modules if m.split('.')[0] == 'pybullet' or m.startswith('gasbench.sim')); "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_cli_starts_and_plans_without_loading_pandas_or_matplotlib(tmp_path):
+    """Start-up is most of a short command's time: the parser (which lists the
+    benchmarks, sweep and compare) and a `plan` without --out load neither pandas nor
+    matplotlib, which cost ~0.7 s of imports; `plan --out` loads matplotlib for plan.png."""
+    code = ("import sys; from gasbench.cli import main; rc = main(sys.argv[1:]); "
+            "print(rc, 'pandas' in sys.modules, 'matplotlib' in sys.modules)")
+
+    def loaded(*argv: str) -> str:
+        out = subprocess.run([sys.executable, "-c", code, *argv], check=True, capture_output=True, text=True).stdout
+        return out.splitlines()[-1]
+
+    assert loaded("scenarios") == "0 False False"
+    assert loaded("plan", "random-8") == "0 False False"
+    assert loaded("plan", "random-8", "--out", str(tmp_path / "p")).endswith(" True")  # plan.png
