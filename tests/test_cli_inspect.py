@@ -39,7 +39,8 @@ def test_inspect_with_excluded_cells_counts_the_grid_planning_uses(tmp_path, cap
     out = capsys.readouterr().out
     assert "cells         202 free" in out and "candidates    808\n" in out
     assert load_ros_map(tmp_path / "g" / "grid.yaml").n_free == 202
-    assert main(["plan", *args]) == 0
+    with pytest.warns(UserWarning, match=r"excluding 25 unreachable free cell\(s\) in 3 region\(s\)"):
+        assert main(["plan", *args]) == 0
     out = capsys.readouterr().out
     assert "free cells      202" in out and "candidates      808 " in out
 
