@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from gasbench.errors import GasbenchError
 from gasbench.sweep import LEDGER_NAME, REPLICATE_KEYS, Ledger, option_axis
@@ -267,6 +268,9 @@ def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = Fals
         if metric == "time_cover_s":
             ax.fill_between(mean.index, lo.to_numpy(), hi.to_numpy(), color=line.get_color(), alpha=0.18, lw=0)
     ax.set_xlabel(_short(x) + (" (N × N cells)" if x == "map.random.n" else ""))
+    xs = ok[x].dropna().to_numpy(dtype=float)
+    if xs.size and np.all(xs == np.round(xs)):  # whole sizes or counts: no tick at 4.5 cells
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if log:
         ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3, lw=0.5)

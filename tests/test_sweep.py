@@ -950,6 +950,18 @@ def test_fig7_draws_the_per_size_mean_bound_and_band_of_each_panel():
     assert [line.get_label() for line in ax30.lines] == ["conv-SPP", "exact (ILP)", "greedy"]  # no bound on (b)
 
 
+def test_fig7_ticks_whole_map_sizes():
+    """Sizes 4 and 5 (the smoke sweep's): the size axis has no tick at 4.5 cells."""
+    from gasbench.report import plot_fig7
+
+    df = pd.DataFrame([{"map.random.n": n, "planner": "greedy", "status": "ok", "seed": 0,
+                        "configurations": n, "time_cover_s": 0.1} for n in (4, 5)])
+    ax = plot_fig7(df, "map.random.n", [], "configurations").axes[0]
+    lo, hi = ax.get_xlim()
+    ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+    assert ticks == [4.0, 5.0]
+
+
 # -- bad input: files, ledgers, numbers -------------------------------------------------
 
 def test_a_spec_that_is_a_folder_or_not_utf8_is_a_clear_error(tmp_path, capsys):
