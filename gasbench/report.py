@@ -5,7 +5,10 @@
 * ``results.csv``: one row per task; the swept parameters by dotted key, the metrics,
   the stage timings as ``time_<stage>_s``, status, error, duration, worker;
 * ``trials.csv`` (run sweeps): one row per simulated trial, with its task's parameters;
-* ``summary.csv``: tasks grouped by scenario, swept conditions and planner;
+* ``summary.csv``: tasks grouped by scenario, swept conditions and planner; a plan
+  sweep's ``lower_bound`` is each planner's own (conv-SPP's first LP, exact's MIP bound,
+  greedy's objective / H(max |T_c|), the baselines' 0), so compare planners against
+  conv-SPP's or exact's;
 * ``table1.md`` (run sweeps of at most 6 tasks): paper Table I of each task's trials,
   also printed in the report text;
 * figures: plan sweeps draw paper Fig. 7(a) ``fig7a_configurations.png`` (configurations:
