@@ -119,6 +119,10 @@ def load_results(directory: str | Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     df = pd.DataFrame(flat)
     if df.empty:
         df = pd.DataFrame(columns=_BASE_COLS)
+    for key in {k for r in rows for k in r["params"]}:  # whole-number conditions stay whole
+        values = [r["params"][key] for r in rows if key in r["params"]]
+        if df[key].isna().any() and all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+            df[key] = df[key].astype("Int64")  # unset rows (another block's) would make them 3.0
     if meta.get("swept") is None:
         meta["swept"] = sorted({k for r in rows for k in r["params"]})
     return df, meta

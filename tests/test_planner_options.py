@@ -453,6 +453,11 @@ def test_the_report_has_a_row_per_option_value_and_the_other_planners_once(tmp_p
     panels = _share_other_planners(rep.results, [PATIENCE])
     assert sorted(panels.groupby(PATIENCE)["planner"].apply(sorted).tolist()) == \
         [["conv-spp", "greedy", "random"]] * 2
+    # results.csv keeps the whole numbers whole where the other planners leave them empty
+    import pandas as pd
+
+    csv = pd.read_csv(tmp_path / "results.csv", dtype=str, keep_default_na=False)
+    assert sorted(csv[PATIENCE].tolist()) == ["", "", "3", "5"]
 
 
 def test_a_resumed_sweep_with_one_more_option_value_runs_only_the_new_tasks(tmp_path):

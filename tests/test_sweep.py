@@ -1174,7 +1174,7 @@ def test_a_swept_null_is_its_own_condition(tmp_path):
         "overrides": {"sensing.radius_m": 4.0}, "seeds": [0], "trials": 1,
         "grid": [{"sensing.aim_height_m": [None, 0.5]}, {"sensor.threshold_ppm_m": [500]}]})
     conds = summary[["sensing.aim_height_m", "sensor.threshold_ppm_m"]].astype(str).values.tolist()
-    assert sorted(conds) == sorted([["none", "·"], ["0.5", "·"], ["·", "500.0"]])
+    assert sorted(conds) == sorted([["none", "·"], ["0.5", "·"], ["·", "500"]])  # 500 as given, not 500.0
     assert (rep / "detection_sensing_aim_height_m.png").stat().st_size > 0
     from gasbench.report import plot_detection
 
