@@ -119,13 +119,22 @@ def load_results(directory: str | Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     df = pd.DataFrame(flat)
     if df.empty:
         df = pd.DataFrame(columns=_BASE_COLS)
-    for key in {k for r in rows for k in r["params"]}:  # whole-number conditions stay whole
-        values = [r["params"][key] for r in rows if key in r["params"]]
-        if df[key].isna().any() and all(isinstance(v, int) and not isinstance(v, bool) for v in values):
-            df[key] = df[key].astype("Int64")  # unset rows (another block's) would make them 3.0
+    df = _whole_numbers(df, rows)
     if meta.get("swept") is None:
         meta["swept"] = sorted({k for r in rows for k in r["params"]})
     return df, meta
+
+
+def _whole_numbers(df: pd.DataFrame, rows: Sequence[dict[str, Any]]) -> pd.DataFrame:
+    """``df`` with each swept parameter of ``rows`` whose values are all whole numbers as
+    ``Int64``: rows that leave it unset (another grid block's, another planner's) would
+    otherwise make it float (3.0 for patience 3, 500.0 for a 500 ppm·m threshold)."""
+    for key in sorted({k for r in rows for k in r["params"]}):
+        values = [r["params"][key] for r in rows if key in r["params"]]
+        if (key in df.columns and df[key].isna().any()
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in values)):
+            df[key] = df[key].astype("Int64")
+    return df
 
 
 def load_trials(directory: str | Path, task_ids: Sequence[str] | None = None) -> pd.DataFrame:
@@ -137,7 +146,7 @@ def load_trials(directory: str | Path, task_ids: Sequence[str] | None = None) ->
     for r in rows:
         for t in r["trials"] or []:
             out.append({"task_id": r["task_id"], **{k: _scalar(v) for k, v in r["params"].items()}, **t})
-    return pd.DataFrame(out)
+    return _whole_numbers(pd.DataFrame(out), [r for r in rows if r["trials"]])
 
 
 def condition_keys(df: pd.DataFrame, swept: Sequence[str]) -> list[str]:
@@ -245,11 +254,14 @@ def _short(key: str) -> str:
 
 
 def _label(key: str, value: Any) -> str:
-    """``r = 15``, ``φ = 90°``, ``key = value``: a panel title part."""
-    if key == "sensing.fov_deg" and isinstance(value, (int, float)):
+    """``r = 15``, ``φ = 90°``, ``key = value``: a panel title part; a key its block leaves
+    unset (NaN, <NA>) as :data:`UNSET`, as in the summary."""
+    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    if (number and np.isnan(value)) or value is pd.NA:
+        return f"{_short(key)} = {UNSET}"
+    if key == "sensing.fov_deg" and number:
         return f"φ = {value:g}°"
-    text = f"{value:g}" if isinstance(value, (int, float)) and not isinstance(value, bool) else str(value)
-    return f"{_short(key)} = {text}"
+    return f"{_short(key)} = {f'{value:g}' if number else value}"
 
 
 def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = False) -> None:

@@ -1168,6 +1168,22 @@ def test_report_figures_keep_scenarios_apart(tmp_path):
     assert panels == {"scenario = a": [5, 10], "scenario = b": [10, 20]}
 
 
+def test_fig7_panel_titles_of_a_one_at_a_time_grid_read_as_the_summary(tmp_path):
+    # whole degrees in one block, unset in the other: φ = 90°, not 'φ [°] = 90' (an Int64
+    # column's numpy integers) nor '<NA>' / 'nan°' for the block that leaves it unset
+    _, summary = _report(tmp_path, {
+        "name": "oat", "kind": "plan", "scenarios": ["random"], "planners": ["greedy"],
+        "overrides": {"sensing.radius_m": 4.0},
+        "grid": [{"map.random.n": [4, 6], "sensing.fov_deg": [90, 180]}, {"map.random.n": [4, 6]}]})
+    assert sorted(summary["sensing.fov_deg"].astype(str).unique()) == ["180", "90", "·"]
+    from gasbench.report import load_results, plot_fig7
+
+    df, _ = load_results(tmp_path / "sweep")
+    fig = plot_fig7(df, "map.random.n", ["sensing.fov_deg"])
+    titles = sorted(ax.get_title() for ax in fig.axes if ax.get_visible())
+    assert titles == sorted(["φ = 90°", "φ = 180°", "φ [°] = ·"])
+
+
 def test_a_swept_null_is_its_own_condition(tmp_path):
     rep, summary = _report(tmp_path, {
         "name": "aim", "kind": "run", "scenarios": ["random-8"], "planners": ["greedy"],
@@ -1175,6 +1191,8 @@ def test_a_swept_null_is_its_own_condition(tmp_path):
         "grid": [{"sensing.aim_height_m": [None, 0.5]}, {"sensor.threshold_ppm_m": [500]}]})
     conds = summary[["sensing.aim_height_m", "sensor.threshold_ppm_m"]].astype(str).values.tolist()
     assert sorted(conds) == sorted([["none", "·"], ["0.5", "·"], ["·", "500"]])  # 500 as given, not 500.0
+    trials = pd.read_csv(rep / "trials.csv", dtype=str, keep_default_na=False)
+    assert sorted(trials["sensor.threshold_ppm_m"]) == ["", "", "500"]  # trials.csv too, not 500.0
     assert (rep / "detection_sensing_aim_height_m.png").stat().st_size > 0
     from gasbench.report import plot_detection
 
