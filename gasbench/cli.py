@@ -126,9 +126,17 @@ def parse_planner_options(items: Sequence[str], planners: Sequence[str]) -> dict
             continue
         try:
             checked[p] = check_options(p, opts)
-        except GasbenchError as exc:  # a number YAML read as text (1e-3) gets the hint
-            hint = next((h for h in map(float_text_hint, opts.values()) if h), "")
-            raise GasbenchError(f"{exc}{hint}") from None
+        except GasbenchError:
+            # a number YAML read as text (1e-3) that its option refuses: that option's
+            # error, with the hint (not the hint on another option's error)
+            for key, value in opts.items():
+                hint = float_text_hint(value)
+                if hint:
+                    try:
+                        check_options(p, {key: value})
+                    except GasbenchError as own:
+                        raise GasbenchError(f"{own}{hint}") from None
+            raise
     return checked
 
 

@@ -265,6 +265,12 @@ def test_a_number_yaml_reads_as_text_gets_the_hint_on_the_command_line():
     with pytest.raises(GasbenchError, match=r"tau='1e-3'.*\(YAML reads 1e-3 as text; write it with a dot"):
         parse_planner_options(["tau=1e-3"], ["conv-spp"])
     assert parse_planner_options(["tau=1.0e-3"], ["conv-spp"]) == {"conv-spp": {"tau": 0.001}}
+    # the hint goes with the option YAML read as text, not on another option's error
+    with pytest.raises(GasbenchError, match=r"tau='1e-3'.*\(YAML reads 1e-3 as text"):
+        parse_planner_options(["patience=-1", "tau=1e-3"], ["conv-spp"])
+    with pytest.raises(GasbenchError) as refused:
+        parse_planner_options(["patience=-1", "tau=0.5"], ["conv-spp"])
+    assert "patience=-1" in str(refused.value) and "YAML reads" not in str(refused.value)
 
 
 def test_sweep_workers_plan_with_the_tasks_options(monkeypatch):
