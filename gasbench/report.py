@@ -289,7 +289,7 @@ def _plan_axis(df: pd.DataFrame, ax: Axes, x: str, metric: str, log: bool = Fals
     ax.set_xlabel(_short(x) + (" (N × N cells)" if x == "map.random.n" else ""))
     xs = ok[x].dropna().to_numpy(dtype=float)
     if xs.size and np.all(xs == np.round(xs)):  # whole sizes or counts: no tick at 4.5 cells
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))  # one size: one tick
     if log:
         ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3, lw=0.5)

@@ -960,6 +960,10 @@ def test_fig7_ticks_whole_map_sizes():
     lo, hi = ax.get_xlim()
     ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
     assert ticks == [4.0, 5.0]
+    # a panel of one size (a one-at-a-time block's) has the one tick, not 7.6, 7.7, ... 8.4
+    ax = plot_fig7(df.assign(**{"map.random.n": 8}), "map.random.n", [], "configurations").axes[0]
+    lo, hi = ax.get_xlim()
+    assert [t for t in ax.get_xticks() if lo <= t <= hi] == [8.0]
 
 
 # -- bad input: files, ledgers, numbers -------------------------------------------------
