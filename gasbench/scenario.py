@@ -336,7 +336,7 @@ class Scenario:
             f"(not reachable from {what}), e.g. (row {r}, col {c})",
             stacklevel=2,
         )
-        return self.planning_grid(grid)
+        return grid.with_layers(unknown=grid.unknown | cut)
 
     def load_pipes(self) -> list[list[tuple[float, float]]]:
         """Pipe runs as world polylines [m] (empty if the scenario has none)."""
