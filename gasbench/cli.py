@@ -241,10 +241,11 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     whole = scenario.load_grid(whole=True)  # unreachable cells are reported below, not refused
     t_grid = time.perf_counter() - t0
-    regions = _regions_line(scenario, whole)
+    cut, n_regions, start_what = scenario.unreachable_cells(whole)
+    regions = _regions_line(scenario, int(cut.sum()), n_regions, start_what)
     # the counts, the candidates and the saved files are those of the grid planning uses:
     # with map.unreachable: exclude, the unreachable cells are unknown there
-    grid = scenario.planning_grid(whole)
+    grid = scenario.planning_grid(whole, cut)
     scenario.start_cell(grid)  # a start in a wall is refused here too, not only when planning
     check_build_memory(scenario, grid)
     cands = build_candidates(grid, scenario.geometry(grid.cell_size))
@@ -275,15 +276,15 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _regions_line(scenario, grid) -> str:
-    """How many 4-connected free regions the grid has and, if more than one, how many free
-    cells the robot cannot reach and what planning does with them (``map.unreachable``)."""
-    cut, n, what = scenario.unreachable_cells(grid)
+def _regions_line(scenario, n_cut: int, n: int, what: str) -> str:
+    """The free-regions line: ``n`` 4-connected free regions and, if more than one, the
+    ``n_cut`` free cells the robot cannot reach from ``what`` and what planning does with
+    them (``map.unreachable``); see :meth:`Scenario.unreachable_cells`."""
     if n <= 1:
         return f"{n} (4-connected)"
     then = ("excluded from the plan" if scenario.map.unreachable == "exclude"
             else "planning refuses them: set map.unreachable: exclude or pass --exclude-unreachable")
-    return f"{n} (4-connected); {int(cut.sum())} free cell(s) cannot be reached from {what}, {then}"
+    return f"{n} (4-connected); {n_cut} free cell(s) cannot be reached from {what}, {then}"
 
 
 def _cover_options(args: argparse.Namespace) -> dict[str, object]:

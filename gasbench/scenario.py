@@ -306,14 +306,16 @@ class Scenario:
         keep = labels[start] if start is not None else int(np.argmax(sizes)) + 1
         return grid.free & (labels != keep), n, what
 
-    def planning_grid(self, grid: OccupancyGrid) -> OccupancyGrid:
+    def planning_grid(self, grid: OccupancyGrid, cut: np.ndarray | None = None) -> OccupancyGrid:
         """``grid`` (the whole map, ``load_grid(whole=True)``) as planning sees it: with
         ``map.unreachable: exclude`` its unreachable free cells marked unknown (no warning),
-        else as it is (planning refuses unreachable cells, see :meth:`load_grid`)."""
+        else as it is (planning refuses unreachable cells, see :meth:`load_grid`).
+        ``cut``: those cells, if :meth:`unreachable_cells` already found them."""
         if self.map.unreachable != "exclude":
             return grid
-        cut, n, _ = self.unreachable_cells(grid)
-        return grid if n <= 1 else grid.with_layers(unknown=grid.unknown | cut)
+        if cut is None:
+            cut = self.unreachable_cells(grid)[0]
+        return grid.with_layers(unknown=grid.unknown | cut) if cut.any() else grid
 
     def _reachable_part(self, grid, where: str):
         """Check that every free cell is reachable; drop the rest if the scenario says so."""
@@ -336,7 +338,7 @@ class Scenario:
             f"(not reachable from {what}), e.g. (row {r}, col {c})",
             stacklevel=2,
         )
-        return grid.with_layers(unknown=grid.unknown | cut)
+        return self.planning_grid(grid, cut)
 
     def load_pipes(self) -> list[list[tuple[float, float]]]:
         """Pipe runs as world polylines [m] (empty if the scenario has none)."""
