@@ -63,6 +63,38 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+def json_value(value: Any, where: str | None = None) -> Any:
+    """``value`` as a plain JSON value: numpy scalars and arrays as numbers and lists,
+    tuples as lists, a ``str`` subclass (a StrEnum) as its plain string.
+
+    What JSON cannot hold (a YAML date, a mapping with other than string keys) is, with
+    ``where``, a :class:`GasbenchError` naming ``where`` (a sweep spec: the ledger stores
+    it as JSON and task ids hash it, so a ``repr`` would not be the same task's id in
+    every expansion); without it, kept as its ``repr`` and the keys as strings (what a
+    plan records of the options its planner was given)."""
+    import numpy as np
+
+    def inner(part: str) -> str | None:
+        return None if where is None else f"{where}{part}"
+
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    if isinstance(value, dict):
+        if where is not None and not all(isinstance(k, str) for k in value):
+            raise GasbenchError(f"{where} = {value!r} is not allowed; expected a mapping with string keys")
+        return {str(k): json_value(v, inner(f".{k}")) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_value(v, inner(f"[{i}]")) for i, v in enumerate(value)]
+    if isinstance(value, str):
+        return str(value)
+    if value is None or isinstance(value, bool | int | float):
+        return value
+    if where is None:
+        return repr(value)
+    raise GasbenchError(f"{where} = {value!r} is not allowed; expected a number, string, list, mapping or null "
+                        "(quote a date or a time: '2020-01-01')")
+
+
 def float_text_hint(value: object) -> str:
     """A hint for a number that YAML read as text (YAML 1.1 reads ``1e-3`` so, wanting a
     dot: ``1.0e-3``), to append to the error that refuses ``value``; "" for anything else."""

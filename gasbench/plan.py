@@ -67,7 +67,7 @@ if TYPE_CHECKING:
     from gasbench.planners.cover import Cover
     from gasbench.planners.tour import Tour
 
-from gasbench.errors import GasbenchError, did_you_mean, read_text
+from gasbench.errors import GasbenchError, did_you_mean, json_value, read_text
 from gasbench.motion import step_time
 
 __all__ = ["SCHEMA", "Plan", "Step", "build_plan"]
@@ -503,24 +503,8 @@ def build_plan(
         bounds={"cover_lower_bound_s": _finite(cover.lower_bound), "cover_objective_s": cover.objective,
                 "cover_status": str(cover.status), "tour_lower_bound_s": _finite(tour.lower_bound),
                 "tour_optimal": bool(tour.optimal), "selected": int(cover.n_selected)},
-        timings=dict(timings or {}), planner_options=_plain(dict(planner_options or {})),
+        timings=dict(timings or {}), planner_options=json_value(dict(planner_options or {})),
     )
-
-
-def _plain(value: Any) -> Any:
-    """``value`` as a JSON value: numpy scalars and arrays as numbers and lists, tuples as
-    lists, mappings with string keys; anything else JSON cannot hold as its ``repr``."""
-    if isinstance(value, np.ndarray | np.generic):
-        return _plain(value.tolist())
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, str):
-        return str(value)  # a StrEnum (e.g. an LP back end) as its plain name
-    if value is None or isinstance(value, bool | int | float):
-        return value
-    return repr(value)
 
 
 def _key_sorted(value: Any) -> Any:

@@ -94,7 +94,6 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from gasbench import package_versions
@@ -105,6 +104,7 @@ from gasbench.errors import (
     file_not_found,
     float_text_hint,
     is_finite_number,
+    json_value,
     load_yaml,
     read_yaml,
     writable_folder,
@@ -287,29 +287,10 @@ def _spec_planner_options(where: str, raw: Any, planners: Sequence[str]) -> dict
             raise GasbenchError(f"{where}: planner_options: '{name}' is not a planner of this sweep"
                                 f"{did_you_mean(str(name), planners)}; its planners: {', '.join(planners)}")
         try:
-            out[name] = check_options(name, {k: _json_value(str(k), v) for k, v in opts.items()})
+            out[name] = check_options(name, {k: json_value(v, str(k)) for k, v in opts.items()})
         except GasbenchError as exc:
             raise GasbenchError(f"{where}: planner_options.{name}: {exc}") from None
     return out
-
-
-def _json_value(where: str, value: Any) -> Any:
-    """``value`` (a planner option of a spec) as a plain JSON value: numpy scalars and
-    arrays as numbers and lists, tuples as lists.  Anything else (e.g. a YAML date) is a
-    :class:`GasbenchError` naming ``where``: the ledger stores the spec as JSON, and a task
-    id hashed from a ``repr`` would not be the same task's id in every expansion."""
-    if isinstance(value, np.ndarray | np.generic):
-        value = value.tolist()
-    if isinstance(value, dict):
-        if not all(isinstance(k, str) for k in value):
-            raise GasbenchError(f"{where} = {value!r} is not allowed; expected a mapping with string keys")
-        return {k: _json_value(f"{where}.{k}", v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_value(f"{where}[{i}]", v) for i, v in enumerate(value)]
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    raise GasbenchError(f"{where} = {value!r} is not allowed; expected a number, string, list, mapping or null "
-                        "(quote a date or a time: '2020-01-01')")
 
 
 def _grid_blocks(where: str, raw: Any) -> tuple[dict[str, tuple[Any, ...]], ...]:
@@ -360,7 +341,7 @@ def _option_values(where: str, key: str, values: tuple[Any, ...], fixed: Mapping
                             f"({option}={own[option]!r}); keep one of them")
     out = []
     for v in values:
-        value = _json_value(f"{where}: '{key}'", v)
+        value = json_value(v, f"{where}: '{key}'")
         try:
             check_options(planner, {**own, option: value})
         except GasbenchError as exc:
@@ -539,7 +520,7 @@ def task_id(kind: str, scenario_dict: dict[str, Any], params: dict[str, Any], pl
     content = {"schema": TASK_SCHEMA, "kind": kind, "scenario": _identity(scenario_dict, kind), "params": params,
                "planner": planner, "tour": tour, "time_limit_s": time_limit_s, "seed": seed, "trials": trials}
     if planner_options:  # as JSON values: np.int64(3) is the same task as 3, a date no task at all
-        content["planner_options"] = _json_value("planner_options", dict(planner_options))
+        content["planner_options"] = json_value(dict(planner_options), "planner_options")
     blob = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
